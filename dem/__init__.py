@@ -1,9 +1,39 @@
-"""DEM backends, the backend-neutral scene and the virtual test rigs.
+"""DEM backends, the backend-neutral scene and (later) the virtual test rigs.
 
-This layer is built by the DEM-engine issue (backend protocol and registry,
-the Numba engine for spheres and convex polyhedra, the drop and funnel rigs).
-It knows nothing of designs or surrogates (see ``DESIGN.md``); nothing in it
-is usable yet.
+Build a :class:`Scene` (materials, particles or inlets, triangle-mesh walls,
+one :class:`Interaction` per material pair), say how to run it with a
+:class:`RunSpec`, and call :func:`run`; the result is an xarray Dataset with
+dimensions ``time`` and ``particle`` (see :mod:`dem.output`). Backends come
+from a registry (``"numba"`` built in; others through the entry-point group
+``graincal.backends``); contact laws from :mod:`dem.laws`.
 """
 
-__all__: list[str] = []
+from dem.backends import (Backend, SimulationError, available_backends, get_backend,
+                          register_backend, run)
+from dem.laws import (ContactLaw, ContactLaws, LawParameter, available_laws, get_law,
+                      register_law)
+from dem.output import SCHEMA_VERSION, load_run, save_run
+from dem.scene import (Inlet, Interaction, Material, Output, Particles, ParticleTemplate,
+                       RunSpec, Scene, Sphere, Translation, Wall)
+from dem.timestep import TimeStepInfo, critical_time_step
+from dem.vtk import write_vtk
+from dem.walls import box_walls, plane_wall
+
+__all__ = [
+    "Backend", "SimulationError", "available_backends", "get_backend", "register_backend",
+    "run", "ContactLaw", "ContactLaws", "LawParameter", "available_laws", "get_law",
+    "register_law", "SCHEMA_VERSION", "load_run", "save_run", "Inlet", "Interaction",
+    "Material", "Output", "Particles", "ParticleTemplate", "RunSpec", "Scene", "Sphere",
+    "Translation", "Wall", "TimeStepInfo", "critical_time_step", "box_walls", "plane_wall",
+    "write_vtk",
+]
+
+
+def _register_builtin() -> None:
+    from dem.engine import NumbaBackend
+
+    if "numba" not in available_backends():
+        register_backend("numba", NumbaBackend)
+
+
+_register_builtin()

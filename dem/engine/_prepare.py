@@ -1,0 +1,312 @@
+"""Turn a backend-neutral Scene and RunSpec into the arrays of the compiled loop (internal).
+
+Plain NumPy: orchestration never imports numba.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dem.scene import RunSpec, Scene
+from dem.timestep import critical_time_step, spring_stiffness
+
+N_PLACEMENT_TRIES = 16
+
+
+def random_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Uniformly random unit quaternions (w, x, y, z) (Shoemake 1992)."""
+    u1, u2, u3 = rng.random((3, n))
+    a, b = np.sqrt(1 - u1), np.sqrt(u1)
+    return np.column_stack([a * np.sin(2 * np.pi * u2), a * np.cos(2 * np.pi * u2),
+                            b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)])
+
+
+def _disc_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    helper = np.array([1.0, 0, 0]) if abs(normal[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(normal, e1)
+
+
+@dataclass
+class Prepared:
+    """Everything the loop needs, plus what the output needs to describe the run."""
+
+    arrays: dict = field(default_factory=dict)
+    dt: float = 0.0
+    nsteps: int = 0
+    record_every: int = 1
+    n_frames: int = 1
+    critical_time_step: float = 0.0
+    limiting_contact: str = ""
+    domain: tuple = ()
+    templates: list = field(default_factory=list)
+    template_of: np.ndarray | None = None
+    material_names: list = field(default_factory=list)
+    wall_names: list = field(default_factory=list)
+    skin: float = 0.0
+    max_speed: float = 0.0
+    parallel: bool = False
+
+
+def _domain(scene: Scene, rmax: float) -> tuple[np.ndarray, np.ndarray]:
+    if scene.domain is not None:
+        return np.array(scene.domain[0]), np.array(scene.domain[1])
+    pts = []
+    for b in scene.particles:
+        pts.append(b.positions - b.template.bounding_radius)
+        pts.append(b.positions + b.template.bounding_radius)
+    for inl in scene.inlets:
+        c = np.array(inl.center)
+        pts.append(np.array([c - inl.radius, c + inl.radius]))
+    for w in scene.walls:
+        pts.append(w.vertices)
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    grow = 0.1 * (hi - lo).max() + 4 * rmax
+    return lo - grow, hi + grow
+
+
+#: below this many particles a run is serial unless threads are asked for: the
+#: per-step cost of launching threads exceeds the work
+PARALLEL_MIN_PARTICLES = 400
+
+
+def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared:
+    """Validate the step against the critical one and lay the scene out in arrays."""
+    out = Prepared()
+    info = critical_time_step(scene)
+    out.critical_time_step = info.critical
+    out.limiting_contact = info.limiting
+    safe = info.safe(spec.safe_fraction)
+    if spec.time_step is None:
+        dt = safe
+    else:
+        dt = float(spec.time_step)
+        if dt > safe * (1 + 1e-9):
+            raise ValueError(
+                f"The 'time_step' parameter of RunSpec must be at most {safe:.4g} s "
+                f"({spec.safe_fraction:g} of the critical step {info.critical:.4g} s, set by the "
+                f"{info.limiting}). Got {dt!r} instead. Use time_step={safe:.3g} or smaller, or "
+                f"soften the stiffness (Scene softening_factor)."
+            )
+    out.dt = dt
+    out.nsteps = max(1, int(math.ceil(spec.duration / dt - 1e-9)))
+    out.record_every = max(1, int(round(scene.output.every / dt)))
+    out.n_frames = out.nsteps // out.record_every + 1
+
+    mat_names = [m.name for m in scene.materials]
+    mat_index = {n: k for k, n in enumerate(mat_names)}
+    out.material_names = mat_names
+    nmat = len(mat_names)
+    sf = scene.softening_factor
+
+    # ---- particles: initial blocks, then inlet-fed ones
+    templates: list = []
+    tindex: dict[int, int] = {}
+
+    def tid(t) -> int:
+        if id(t) not in tindex:
+            tindex[id(t)] = len(templates)
+            templates.append(t)
+        return tindex[id(t)]
+
+    blocks = []  # (template index, count, positions, vel, angvel, quat, active)
+    for b in scene.particles:
+        blocks.append((tid(b.template), len(b), b.positions, b.velocities,
+                       b.angular_velocities, b.orientations))
+    inlet_counts = []
+    for inl in scene.inlets:
+        dens = scene.material(inl.template.material).density
+        k = inl.count(dens)
+        inlet_counts.append(k)
+        tid(inl.template)
+    n_init = sum(b[1] for b in blocks)
+    n = n_init + sum(inlet_counts)
+    out.templates = templates
+    template_of = np.empty(n, np.int64)
+    pos = np.full((n, 3), np.nan)
+    vel = np.zeros((n, 3))
+    angvel = np.zeros((n, 3))
+    quat = np.tile([1.0, 0, 0, 0], (n, 1))
+    active = np.zeros(n, np.int8)
+    inserted_at = np.full(n, np.nan)
+    k0 = 0
+    for t_i, cnt, p, v, w, q in blocks:
+        sl = slice(k0, k0 + cnt)
+        template_of[sl] = t_i
+        pos[sl], vel[sl], angvel[sl], quat[sl] = p, v, w, q
+        active[sl] = 1
+        inserted_at[sl] = 0.0
+        k0 += cnt
+    ins_rows = []
+    for k_inl, (inl, cnt) in enumerate(zip(scene.inlets, inlet_counts)):
+        t_i = tid(inl.template)
+        template_of[k0:k0 + cnt] = t_i
+        seed = inl.seed if inl.seed is not None else [int(spec.seed), k_inl]
+        rng = np.random.default_rng(seed)
+        mass = inl.template.mass(scene.material(inl.template.material).density)
+        period = mass / inl.mass_rate
+        normal = np.array(inl.normal)
+        e1, e2 = _disc_basis(normal)
+        reach = inl.radius - inl.template.bounding_radius
+        for j in range(cnt):
+            r = reach * np.sqrt(rng.random(N_PLACEMENT_TRIES))
+            phi = 2 * np.pi * rng.random(N_PLACEMENT_TRIES)
+            cand = np.array(inl.center) + np.outer(r * np.cos(phi), e1) + \
+                np.outer(r * np.sin(phi), e2)
+            q = random_quaternions(rng, 1)[0] if inl.random_orientation else \
+                np.array([1.0, 0, 0, 0])
+            ins_rows.append((inl.start + j * period, k0 + j, cand, inl.speed * normal, q))
+        k0 += cnt
+    ins_rows.sort(key=lambda r: r[0])
+    ni = len(ins_rows)
+    ins_time = np.array([r[0] for r in ins_rows], float)
+    ins_particle = np.array([r[1] for r in ins_rows], np.int64)
+    ins_pos = np.array([r[2] for r in ins_rows], float).reshape(ni, N_PLACEMENT_TRIES, 3)
+    ins_vel = np.array([r[3] for r in ins_rows], float).reshape(ni, 3)
+    ins_quat = np.array([r[4] for r in ins_rows], float).reshape(ni, 4)
+    out.template_of = template_of
+
+    radius = np.array([templates[t].bounding_radius for t in template_of], float)
+    lsize = np.array([templates[t].equivalent_diameter for t in template_of], float)
+    dens = np.array([scene.material(templates[t].material).density for t in template_of])
+    mass = np.array([templates[t].volume for t in template_of]) * dens
+    inertia = np.array([templates[t].principal_inertia_per_density().min()
+                        for t in template_of]) * dens
+    inv_inertia = np.where(np.isfinite(inertia), 1.0 / inertia, 0.0)
+    mat = np.array([mat_index[templates[t].material] for t in template_of], np.int64)
+    emod = np.array([scene.material(templates[t].material).youngs_modulus for t in template_of])
+    kp = spring_stiffness(sf * emod, lsize)
+
+    # ---- interaction tables
+    tabs = {k: np.full((nmat, nmat), np.nan)
+            for k in ("e", "mus", "mud", "mur", "ktr", "rd", "td")}
+    for it in scene.interactions:
+        a, b = mat_index[it.a], mat_index[it.b]
+        vals = {
+            "e": it.restitution, "mus": it.static_friction, "mud": it.dynamic_friction,
+            "mur": it.rolling_resistance,
+            "ktr": scene.law_value(it.a, it.b, "tangential", "tangential_stiffness_ratio"),
+            "rd": it.law_parameters.get("rolling_damping_ratio", 0.3),
+            "td": scene.law_value(it.a, it.b, "tangential", "tangential_damping_ratio"),
+        }
+        for k, v in vals.items():
+            tabs[k][a, b] = tabs[k][b, a] = v
+
+    # ---- walls
+    verts_l, faces_l, face_wall_l, vert_wall_l, edges_l, face_edge_l = [], [], [], [], [], []
+    nv = 0
+    ne = 0
+    nwall = len(scene.walls)
+    wall_vel = np.zeros((nwall, 3))
+    wall_t0 = np.zeros(nwall)
+    wall_t1 = np.full(nwall, np.inf)
+    wall_e = np.zeros(nwall)
+    wall_mat = np.zeros(nwall, np.int64)
+    for w_i, w in enumerate(scene.walls):
+        v, f = w.vertices, w.faces
+        verts_l.append(v)
+        faces_l.append(f + nv)
+        face_wall_l.append(np.full(len(f), w_i, np.int64))
+        vert_wall_l.append(np.full(len(v), w_i, np.int64))
+        e_all = np.sort(np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1), axis=2)
+        uniq, inv = np.unique(e_all.reshape(-1, 2), axis=0, return_inverse=True)
+        edges_l.append(uniq + nv)
+        face_edge_l.append(inv.reshape(-1, 3) + ne)
+        nv += len(v)
+        ne += len(uniq)
+        if w.motion is not None:
+            wall_vel[w_i] = w.motion.velocity
+            wall_t0[w_i] = w.motion.start
+            wall_t1[w_i] = w.motion.stop
+        wm = scene.material(w.material)
+        wall_e[w_i] = sf * wm.youngs_modulus
+        wall_mat[w_i] = mat_index[w.material]
+    if nwall:
+        verts = np.vstack(verts_l)
+        faces = np.vstack(faces_l).astype(np.int64)
+        face_wall = np.concatenate(face_wall_l)
+        vert_wall = np.concatenate(vert_wall_l)
+        edge_vert = np.vstack(edges_l).astype(np.int64)
+        face_edge = np.vstack(face_edge_l).astype(np.int64)
+        a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+        fn = np.cross(b - a, c - a)
+        face_normal = fn / np.linalg.norm(fn, axis=1)[:, None]
+    else:
+        verts = np.zeros((0, 3))
+        faces = np.zeros((0, 3), np.int64)
+        face_wall = vert_wall = np.zeros(0, np.int64)
+        edge_vert = np.zeros((0, 2), np.int64)
+        face_edge = np.zeros((0, 3), np.int64)
+        face_normal = np.zeros((0, 3))
+    out.wall_names = [w.name for w in scene.walls]
+
+    # ---- domain, grid, limits
+    rmax = float(radius.max())
+    dmin = float(lsize.min())
+    skin = spec.skin if spec.skin is not None else 0.3 * dmin
+    out.skin = skin
+    lo, hi = _domain(scene, rmax)
+    out.domain = (lo, hi)
+    cs = 2 * rmax + skin
+    ext = hi - lo
+    while np.prod(np.ceil(ext / cs)) > 4e6:
+        cs *= 1.5
+    dims = np.maximum(np.ceil(ext / cs), 1).astype(np.int64)
+    g = np.array(scene.gravity, float)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    gref = float((corners @ g).max())
+    gmag = float(np.linalg.norm(g))
+    vwall = float(np.linalg.norm(wall_vel, axis=1).max()) if nwall else 0.0
+    travel = 0.0
+    for w_i in range(nwall):
+        span = min(wall_t1[w_i], spec.duration) - wall_t0[w_i]
+        travel = max(travel, float(np.linalg.norm(wall_vel[w_i])) * max(span, 0.0))
+    wall_e_per_mass = 2 * vwall**2 + gmag * travel
+    if spec.max_speed is not None:
+        max_speed = float(spec.max_speed)
+    else:
+        v0 = float(np.nanmax(np.linalg.norm(vel, axis=1))) if n_init else 0.0
+        vin = max([inl.speed for inl in scene.inlets], default=0.0)
+        vfall = math.sqrt(2 * gmag * float(ext.max()))
+        max_speed = 10 * max(vfall, v0, vin, 2 * vwall, 0.1)
+    out.max_speed = max_speed
+
+    if spec.threads is None:
+        parallel = threads_available > 1 and n >= PARALLEL_MIN_PARTICLES
+    else:
+        parallel = spec.threads > 1
+    out.parallel = parallel
+    moving = bool(np.any(np.linalg.norm(wall_vel, axis=1) > 0)) if nwall else False
+    laws = scene.laws.resolve()
+    fpar = np.array([dt, *g, *lo, *hi, cs, skin, max_speed, rmax + skin, gref,
+                     wall_e_per_mass], float)
+    ipar = np.array([out.nsteps, *dims, laws["normal"].code, laws["tangential"].code,
+                     laws["rolling"].code, spec.check_every, out.record_every, int(moving),
+                     int(parallel)],
+                    np.int64)
+    nf = out.n_frames
+    out.arrays = dict(
+        fpar=fpar, ipar=ipar, pos=pos, vel=vel, angvel=angvel, quat=quat, active=active,
+        inserted_at=inserted_at, removed_at=np.full(n, np.nan), radius=radius, mass=mass,
+        inv_mass=1.0 / mass, inv_inertia=inv_inertia, kp=kp, lsize=lsize, mat=mat,
+        tab_e=tabs["e"], tab_mus=tabs["mus"], tab_mud=tabs["mud"], tab_mur=tabs["mur"],
+        tab_ktr=tabs["ktr"], tab_rd=tabs["rd"], tab_td=tabs["td"],
+        verts0=np.ascontiguousarray(verts, float), vert_wall=vert_wall, faces=faces,
+        face_wall=face_wall, face_edge=face_edge, edge_vert=edge_vert, face_normal=face_normal,
+        wall_vel=wall_vel, wall_t0=wall_t0, wall_t1=wall_t1, wall_e=wall_e, wall_mat=wall_mat,
+        ins_particle=ins_particle, ins_time=ins_time, ins_pos=ins_pos, ins_vel=ins_vel,
+        ins_quat=ins_quat,
+        rec_time=np.full(nf, np.nan), rec_pos=np.full((nf, n, 3), np.nan),
+        rec_vel=np.full((nf, n, 3), np.nan), rec_w=np.full((nf, n, 3), np.nan),
+        rec_q=np.full((nf, n, 4), np.nan), rec_cc=np.full((nf, n), -1, np.int64),
+        rec_ke=np.full(nf, np.nan), rec_nact=np.zeros(nf, np.int64),
+        rec_wf=np.zeros((nf, nwall, 3)), rec_wd=np.zeros((nf, nwall, 3)),
+        info=np.zeros(6, np.int64),
+    )
+    return out

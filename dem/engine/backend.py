@@ -1,0 +1,102 @@
+"""The built-in Numba backend: prepare arrays, run the compiled loop, build the Dataset."""
+
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+import xarray as xr
+
+from dem.backends import SimulationError
+from dem.laws import available_laws
+from dem.output import run_dataset
+from dem.scene import RunSpec, Scene
+from dem.engine._jit import set_threads, threading_layer
+from dem.engine._prepare import prepare
+
+_STATUS = {
+    1: "a position or velocity became NaN",
+    2: "a particle reached an absurd speed",
+    3: "the kinetic energy grew beyond what the scene can supply (no source of energy explains it)",
+}
+
+
+class NumbaBackend:
+    """Spheres (convex polyhedra to come) against triangle-mesh walls, in compiled Numba code.
+
+    Velocity Verlet with half-step kicks, a cell grid with Verlet lists and a
+    skin, per-contact history, quaternion orientation, ``prange`` over pairs
+    (forces stored per pair) and over particles (forces gathered per particle),
+    so force accumulation is race-free. Kernels are cached on disk
+    (``cache=True``).
+    """
+
+    name = "numba"
+    laws = {family: set(keys) for family, keys in available_laws().items()}
+
+    def run(self, scene: Scene, spec: RunSpec) -> xr.Dataset:
+        threads = set_threads(spec.threads)
+        prep = prepare(scene, spec, threads)
+        if not prep.parallel:
+            threads = 1
+        from dem.engine._loop import run_loop  # imports (and loads cached) kernels
+
+        a = prep.arrays
+        t0 = _time.perf_counter()
+        status = int(run_loop(**a))
+        wall = _time.perf_counter() - t0
+        info = a["info"]
+        frames = int(info[4])
+        ds = self._dataset(scene, spec, prep, frames, threads, wall)
+        if status != 0:
+            step = int(info[1])
+            t = step * prep.dt
+            raise SimulationError(
+                f"The run blew up at step {step} (t = {t:.6g} s): {_STATUS[status]}"
+                f"{'' if info[2] < 0 else f' (particle {int(info[2])})'}. The time step was "
+                f"{prep.dt:.3g} s, {prep.dt / prep.critical_time_step:.3g} of the critical step "
+                f"{prep.critical_time_step:.3g} s; check initial overlaps, lower the time step "
+                f"or the safe fraction, or soften the stiffness. The {frames} frames recorded "
+                f"before the stop are in the exception's .partial Dataset.",
+                partial=ds, step=step, time=t, particle=int(info[2]))
+        return ds
+
+    @staticmethod
+    def _dataset(scene: Scene, spec: RunSpec, prep, frames: int, threads: int,
+                 wall: float) -> xr.Dataset:
+        a = prep.arrays
+        info = a["info"]
+        fr = slice(0, frames)
+        mats = [prep.material_names[m] for m in a["mat"]]
+        attrs = {
+            "backend": "numba",
+            **scene.laws.as_attrs(),
+            "softening_factor": float(scene.softening_factor),
+            "time_step": prep.dt,
+            "critical_time_step": prep.critical_time_step,
+            "limiting_contact": prep.limiting_contact,
+            "safe_fraction": float(spec.safe_fraction),
+            "seed": int(spec.seed),
+            "steps": int(info[1]),
+            "neighbor_rebuilds": int(info[3]),
+            "inserted": int(info[5]),
+            "skin": prep.skin,
+            "max_speed": prep.max_speed,
+            "domain_lo": np.asarray(prep.domain[0], float),
+            "domain_hi": np.asarray(prep.domain[1], float),
+            "gravity": np.asarray(scene.gravity, float),
+            "threads": int(threads),
+            "threading_layer": threading_layer(),
+            "loop_wall_time": wall,
+            "status": int(info[0]),
+        }
+        return run_dataset(
+            time=a["rec_time"][fr], position=a["rec_pos"][fr], velocity=a["rec_vel"][fr],
+            angular_velocity=a["rec_w"][fr], orientation=a["rec_q"][fr],
+            contact_count=a["rec_cc"][fr], kinetic_energy=a["rec_ke"][fr],
+            n_active=a["rec_nact"][fr], radius=a["radius"], mass=a["mass"],
+            template=prep.template_of, material=mats, inserted_at=a["inserted_at"],
+            removed_at=a["removed_at"], wall_names=prep.wall_names,
+            wall_vertices=a["verts0"], wall_faces=a["faces"], wall_of_face=a["face_wall"],
+            wall_force=a["rec_wf"][fr], wall_displacement=a["rec_wd"][fr],
+            variables=scene.output.variables, attrs=attrs)
