@@ -9,7 +9,8 @@ along K_nu = K_nl / e^2, the stiffest spring of a contact.
 
 The critical step is the Verlet stability limit of the stiffest spring on
 the lightest effective mass, t_crit = 2 sqrt(m / k), taken over the normal
-spring (loading and unloading; m the reduced mass), the tangential spring
+spring (loading and unloading; m the reduced mass; for the spring-dashpot,
+2 sqrt(m / k) (sqrt(1 + zeta^2) - zeta) with zeta its damping ratio), the tangential spring
 (m the reduced mass at the contact point, which for free spheres is 2/7 of
 the reduced mass) and the rolling spring (m the reduced moment of inertia).
 A run's step must not exceed ``safe_fraction * t_crit``.
@@ -75,9 +76,12 @@ def critical_time_step(scene: Scene) -> TimeStepInfo:
     def consider(label: str, k_nl: float, e: float, m_eff: float, m_t: float,
                  i_eff: float, r_eff: float, mu_r: float, kt_ratio: float) -> None:
         nonlocal best
-        springs = [(k_nl, m_eff, "loading")]
         if laws["normal"].key == "hysteretic_linear_spring":
-            springs.append((k_nl / e**2, m_eff, "unloading"))
+            springs = [(k_nl, m_eff, "loading"), (k_nl / e**2, m_eff, "unloading")]
+        else:  # a damped spring is less stable: the limit shrinks by sqrt(1 + z^2) - z
+            zeta = -math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2)
+            damping = math.sqrt(1 + zeta**2) - zeta
+            springs = [(k_nl / damping**2, m_eff, "damped normal")]
         springs.append((kt_ratio * k_nl, m_t, "tangential"))
         if laws["rolling"].key == "elastic_plastic_spring" and mu_r > 0 and math.isfinite(i_eff):
             springs.append((2.25 * mu_r**2 * k_nl * r_eff**2, i_eff, "rolling"))

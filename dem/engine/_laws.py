@@ -18,12 +18,17 @@ from dem.engine._jit import JIT
 
 # history columns of a contact (the union of what the laws keep)
 H_FN, H_DELTA, H_UX, H_UY, H_UZ, H_SLIDING, H_MX, H_MY, H_MZ = range(9)
-N_HISTORY = 9
+N_HISTORY = 6  # without the rolling spring
+N_HISTORY_ROLLING = 9  # with it (elastic_plastic_spring)
 
-TWO_PI = 2.0 * math.pi
+# columns of a contact-parameter row (one per template pair, or template-wall pair),
+# precomputed in Python so the kernel neither divides nor takes roots for them
+(C_KNL, C_KNU, C_KT, C_INVKT, C_ETAN, C_ETAT, C_MUS, C_MUD, C_MUR, C_REFF, C_KR, C_CR,
+ C_IEFF) = range(13)
+N_PARAMS = 13
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", **JIT)
 def _rotate_into_plane(hist, k, c0, nx, ny, nz):
     """Project the 3-vector hist[k, c0:c0+3] onto the plane normal to n, keeping its length."""
     ux, uy, uz = hist[k, c0], hist[k, c0 + 1], hist[k, c0 + 2]
@@ -34,8 +39,9 @@ def _rotate_into_plane(hist, k, c0, nx, ny, nz):
     ux -= un * nx
     uy -= un * ny
     uz -= un * nz
-    new2 = ux * ux + uy * uy + uz * uz
-    if new2 > 0.0:
+    new2 = old2 - un * un
+    # rescale to the old length unless the change is below 1e-9 (most steps)
+    if un * un > 2e-9 * old2 and new2 > 0.0:
         s = math.sqrt(old2 / new2)
         ux *= s
         uy *= s
@@ -45,21 +51,19 @@ def _rotate_into_plane(hist, k, c0, nx, ny, nz):
     hist[k, c0 + 2] = uz
 
 
-@nb.njit(**JIT)
-def contact_force(normal_law, tangential_law, rolling_law, hist, k,
-                  nx, ny, nz, delta, vx, vy, vz, wx, wy, wz,
-                  k_nl, m_eff, inertia_eff, r_eff,
-                  e, mu_s, mu_d, mu_r, kt_ratio, rolling_damping, tangential_damping, dt):
+@nb.njit(inline="always", **JIT)
+def contact_force(normal_law, rolling_law, hist, k, nx, ny, nz, delta, vx, vy, vz,
+                  wx, wy, wz, cp, a, b, dt):
     """Force and rolling moment on body i of contact ``k`` (history row ``hist[k]``).
 
-    Returns ``(fx, fy, fz, mx, my, mz, fn)`` with ``fn`` >= 0 the normal force
-    magnitude [N] (negative only for the unclipped dashpot at separation).
+    ``cp[a, b]`` is the contact-parameter row of the pair (see the C_* columns).
+    Returns ``(fx, fy, fz, mx, my, mz)``.
     """
     vn = vx * nx + vy * ny + vz * nz  # approach speed (> 0 when closing)
+    k_nl = cp[a, b, C_KNL]
     # ---- normal
     if normal_law == 0:  # hysteretic linear spring (Walton & Braun 1986)
-        k_nu = k_nl / (e * e)
-        fn = hist[k, H_FN] + k_nu * (delta - hist[k, H_DELTA])
+        fn = hist[k, H_FN] + cp[a, b, C_KNU] * (delta - hist[k, H_DELTA])
         load = k_nl * delta
         if fn > load:
             fn = load
@@ -68,15 +72,14 @@ def contact_force(normal_law, tangential_law, rolling_law, hist, k,
         hist[k, H_FN] = fn
         hist[k, H_DELTA] = delta
     else:  # linear spring-dashpot, unclipped
-        le = math.log(e)
-        beta = -le / math.sqrt(math.pi * math.pi + le * le)
-        fn = k_nl * delta + 2.0 * beta * math.sqrt(m_eff * k_nl) * vn
+        fn = k_nl * delta + cp[a, b, C_ETAN] * vn
     fx = -fn * nx
     fy = -fn * ny
     fz = -fn * nz
     fcap = fn if fn > 0.0 else 0.0
     # ---- tangential: linear spring, Coulomb limit with static/dynamic switch
-    k_t = kt_ratio * k_nl
+    k_t = cp[a, b, C_KT]
+    eta_t = cp[a, b, C_ETAT]
     tx = vx - vn * nx
     ty = vy - vn * ny
     tz = vz - vn * nz
@@ -84,29 +87,29 @@ def contact_force(normal_law, tangential_law, rolling_law, hist, k,
     ux = hist[k, H_UX] + tx * dt
     uy = hist[k, H_UY] + ty * dt
     uz = hist[k, H_UZ] + tz * dt
-    eta_t = 0.0
-    if tangential_damping > 0.0:
-        eta_t = 2.0 * tangential_damping * math.sqrt(m_eff * k_t)
     ftx = -k_t * ux - eta_t * tx
     fty = -k_t * uy - eta_t * ty
     ftz = -k_t * uz - eta_t * tz
-    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+    ft2 = ftx * ftx + fty * fty + ftz * ftz
     sliding = hist[k, H_SLIDING]
-    cap = mu_d * fcap
-    if sliding == 0.0 and ft > mu_s * fcap:
-        sliding = 1.0
-    elif sliding != 0.0 and ft <= cap:
+    cap = cp[a, b, C_MUD] * fcap
+    if sliding == 0.0:
+        cs = cp[a, b, C_MUS] * fcap
+        if ft2 > cs * cs:
+            sliding = 1.0
+    elif ft2 <= cap * cap:
         sliding = 0.0
     if sliding != 0.0:
-        if ft > 0.0:
-            s = cap / ft
+        if ft2 > 0.0:
+            s = cap / math.sqrt(ft2)
             ftx *= s
             fty *= s
             ftz *= s
         # the spring takes what the cap leaves after damping
-        ux = -(ftx + eta_t * tx) / k_t
-        uy = -(fty + eta_t * ty) / k_t
-        uz = -(ftz + eta_t * tz) / k_t
+        ik = -cp[a, b, C_INVKT]
+        ux = (ftx + eta_t * tx) * ik
+        uy = (fty + eta_t * ty) * ik
+        uz = (ftz + eta_t * tz) * ik
     hist[k, H_UX] = ux
     hist[k, H_UY] = uy
     hist[k, H_UZ] = uz
@@ -118,41 +121,40 @@ def contact_force(normal_law, tangential_law, rolling_law, hist, k,
     mx = 0.0
     my = 0.0
     mz = 0.0
+    mu_r = cp[a, b, C_MUR]
     if rolling_law != 0 and mu_r > 0.0:
         wn = wx * nx + wy * ny + wz * nz
         rx = wx - wn * nx
         ry = wy - wn * ny
         rz = wz - wn * nz
-        wr = math.sqrt(rx * rx + ry * ry + rz * rz)
-        mcap = mu_r * r_eff * fcap
+        mcap = mu_r * cp[a, b, C_REFF] * fcap
         if rolling_law == 1:  # constant moment (Ai et al. 2011, model A)
+            wr = math.sqrt(rx * rx + ry * ry + rz * rz)
             if wr > 0.0:
-                stop = inertia_eff * wr / dt
+                stop = cp[a, b, C_IEFF] * wr / dt
                 mag = mcap if mcap < stop else stop
                 mx = -mag * rx / wr
                 my = -mag * ry / wr
                 mz = -mag * rz / wr
         else:  # elastic-plastic spring (Ai et al. 2011, model C)
-            k_r = 2.25 * mu_r * mu_r * k_nl * r_eff * r_eff
+            k_r = cp[a, b, C_KR]
             _rotate_into_plane(hist, k, H_MX, nx, ny, nz)
             sx = hist[k, H_MX] - k_r * rx * dt
             sy = hist[k, H_MY] - k_r * ry * dt
             sz = hist[k, H_MZ] - k_r * rz * dt
-            sm = math.sqrt(sx * sx + sy * sy + sz * sz)
-            if sm > mcap:
-                s = mcap / sm
+            sm2 = sx * sx + sy * sy + sz * sz
+            if sm2 > mcap * mcap:
+                s = mcap / math.sqrt(sm2)
                 sx *= s
                 sy *= s
                 sz *= s
                 mx, my, mz = sx, sy, sz
             else:
-                c_r = 0.0
-                if inertia_eff < math.inf:
-                    c_r = 2.0 * rolling_damping * math.sqrt(inertia_eff * k_r)
+                c_r = cp[a, b, C_CR]
                 mx = sx - c_r * rx
                 my = sy - c_r * ry
                 mz = sz - c_r * rz
             hist[k, H_MX] = sx
             hist[k, H_MY] = sy
             hist[k, H_MZ] = sz
-    return fx, fy, fz, mx, my, mz, fn
+    return fx, fy, fz, mx, my, mz

@@ -15,8 +15,8 @@ import numpy as np
 
 from dem.engine._geometry import (EDGE_AB, EDGE_BC, EDGE_CA, FACE, VERTEX_A, VERTEX_B,
                                   VERTEX_C, closest_point_triangle, quat_integrate)
-from dem.engine._jit import JIT, PJIT
-from dem.engine._laws import N_HISTORY, contact_force
+from dem.engine._jit import JIT, PJIT, variant
+from dem.engine._laws import N_HISTORY, N_HISTORY_ROLLING, contact_force
 from dem.engine._neighbors import build_pairs, build_wall_candidates
 
 STATUS_OK, STATUS_NAN, STATUS_SPEED, STATUS_ENERGY = 0, 1, 2, 3
@@ -25,13 +25,12 @@ STATUS_OK, STATUS_NAN, STATUS_SPEED, STATUS_ENERGY = 0, 1, 2, 3
 F_DT, F_GX, F_GY, F_GZ, F_LOX, F_LOY, F_LOZ, F_HIX, F_HIY, F_HIZ, F_CS, F_SKIN, \
     F_MAXV, F_REACH, F_GREF, F_WALLE = range(16)
 # ipar slots
-I_NSTEPS, I_DX, I_DY, I_DZ, I_NLAW, I_TLAW, I_RLAW, I_CHECK, I_RECORD, I_MOVING, I_PARALLEL = \
-    range(11)
+(I_NSTEPS, I_DX, I_DY, I_DZ, I_NLAW, I_TLAW, I_RLAW, I_CHECK, I_RECORD, I_MOVING, I_PARALLEL,
+ I_NTHREADS) = range(12)
 # info slots (returned)
 O_STATUS, O_STEP, O_PARTICLE, O_REBUILDS, O_FRAMES, O_INSERTED = range(6)
 
 
-@nb.njit(**PJIT)
 def _kick_drift(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
                 pos_build, disp2, g, dt):
     hdt = 0.5 * dt
@@ -54,64 +53,92 @@ def _kick_drift(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_ine
         disp2[i] = dx * dx + dy * dy + dz * dz
 
 
-@nb.njit(**PJIT)
-def _pair_forces(pos, vel, angvel, radius, mass, inv_inertia, kp, mat, row_i, col, hist,
-                 tab_e, tab_mus, tab_mud, tab_mur, tab_ktr, tab_rd, tab_td,
-                 nlaw, tlaw, rlaw, dt, pf, pti, ptj, pcontact):
-    for k in nb.prange(col.shape[0]):
-        i = row_i[k]
-        j = col[k]
-        rx = pos[j, 0] - pos[i, 0]
-        ry = pos[j, 1] - pos[i, 1]
-        rz = pos[j, 2] - pos[i, 2]
-        d2 = rx * rx + ry * ry + rz * rz
-        rsum = radius[i] + radius[j]
-        if d2 >= rsum * rsum or d2 == 0.0:
-            for h in range(N_HISTORY):
-                hist[k, h] = 0.0
-            for a in range(3):
-                pf[k, a] = 0.0
-                pti[k, a] = 0.0
-                ptj[k, a] = 0.0
-            pcontact[k] = 0
-            continue
-        d = math.sqrt(d2)
-        nx = rx / d
-        ny = ry / d
-        nz = rz / d
-        delta = rsum - d
-        # contact point halfway through the overlap
-        li = radius[i] - 0.5 * delta
-        lj = radius[j] - 0.5 * delta
-        cix, ciy, ciz = li * nx, li * ny, li * nz      # c - x_i
-        cjx, cjy, cjz = -lj * nx, -lj * ny, -lj * nz   # c - x_j
-        wi0, wi1, wi2 = angvel[i, 0], angvel[i, 1], angvel[i, 2]
-        wj0, wj1, wj2 = angvel[j, 0], angvel[j, 1], angvel[j, 2]
-        vx = (vel[i, 0] + wi1 * ciz - wi2 * ciy) - (vel[j, 0] + wj1 * cjz - wj2 * cjy)
-        vy = (vel[i, 1] + wi2 * cix - wi0 * ciz) - (vel[j, 1] + wj2 * cjx - wj0 * cjz)
-        vz = (vel[i, 2] + wi0 * ciy - wi1 * cix) - (vel[j, 2] + wj0 * cjy - wj1 * cjx)
-        k_nl = kp[i] * kp[j] / (kp[i] + kp[j])
-        m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-        isum = inv_inertia[i] + inv_inertia[j]
-        i_eff = 1.0 / isum if isum > 0.0 else math.inf
-        r_eff = radius[i] * radius[j] / rsum
-        a = mat[i]
-        b = mat[j]
-        fx, fy, fz, mx, my, mz, fn = contact_force(
-            nlaw, tlaw, rlaw, hist, k, nx, ny, nz, delta, vx, vy, vz,
-            wi0 - wj0, wi1 - wj1, wi2 - wj2, k_nl, m_eff, i_eff, r_eff,
-            tab_e[a, b], tab_mus[a, b], tab_mud[a, b], tab_mur[a, b], tab_ktr[a, b],
-            tab_rd[a, b], tab_td[a, b], dt)
-        pf[k, 0] = fx
-        pf[k, 1] = fy
-        pf[k, 2] = fz
-        pti[k, 0] = ciy * fz - ciz * fy + mx
-        pti[k, 1] = ciz * fx - cix * fz + my
-        pti[k, 2] = cix * fy - ciy * fx + mz
-        ptj[k, 0] = -(cjy * fz - cjz * fy) - mx
-        ptj[k, 1] = -(cjz * fx - cjx * fz) - my
-        ptj[k, 2] = -(cjx * fy - cjy * fx) - mz
-        pcontact[k] = 1
+WITH_ROLLING = True  # compile-time switch, overridden per kernel variant
+
+
+def _touching(pos, radius, row, col, hist, pcontact):
+    """Pass 1 over the half list: flag the pairs that touch; forget the history of those
+    whose contact just ended. Returns nothing; ``pcontact[k]`` is 1 for touching pairs."""
+    for i in nb.prange(row.shape[0] - 1):
+        xi0, xi1, xi2 = pos[i, 0], pos[i, 1], pos[i, 2]
+        ri = radius[i]
+        for k in range(row[i], row[i + 1]):
+            j = col[k]
+            rx = pos[j, 0] - xi0
+            ry = pos[j, 1] - xi1
+            rz = pos[j, 2] - xi2
+            d2 = rx * rx + ry * ry + rz * rz
+            rsum = ri + radius[j]
+            touch = d2 < rsum * rsum and d2 > 0.0
+            if pcontact[k] != touch:
+                pcontact[k] = touch
+                if not touch:
+                    for h in range(hist.shape[1]):
+                        hist[k, h] = 0.0
+
+
+def _pair_forces(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, clist,
+                 ncon, buf):
+    """Particle-particle contacts over the flat list ``clist[:ncon]`` of touching pairs.
+
+    Each thread adds the force and torque of a pair to both bodies in its own
+    buffer ``buf[thread]`` (columns fx, fy, fz, tx, ty, tz), so the accumulation
+    is race-free; :func:`_particle_forces` sums the buffers and clears them.
+    A flat loop over contacts has no unpredictable branch and independent
+    iterations, which the CPU overlaps.
+    """
+    nchunk = 4 * buf.shape[0]
+    size = (ncon + nchunk - 1) // nchunk
+    for chunk in nb.prange(nchunk):
+        tid = nb.get_thread_id()
+        for q in range(chunk * size, min(ncon, (chunk + 1) * size)):
+                k = clist[q]
+                i = row_i[k]
+                j = col[k]
+                rx = pos[j, 0] - pos[i, 0]
+                ry = pos[j, 1] - pos[i, 1]
+                rz = pos[j, 2] - pos[i, 2]
+                d = math.sqrt(rx * rx + ry * ry + rz * rz)
+                inv_d = 1.0 / d
+                nx = rx * inv_d
+                ny = ry * inv_d
+                nz = rz * inv_d
+                delta = radius[i] + radius[j] - d
+                # contact point halfway through the overlap
+                li = radius[i] - 0.5 * delta
+                lj = radius[j] - 0.5 * delta
+                cix, ciy, ciz = li * nx, li * ny, li * nz      # c - x_i
+                cjx, cjy, cjz = -lj * nx, -lj * ny, -lj * nz   # c - x_j
+                wi0, wi1, wi2 = angvel[i, 0], angvel[i, 1], angvel[i, 2]
+                wj0, wj1, wj2 = angvel[j, 0], angvel[j, 1], angvel[j, 2]
+                vx = (vel[i, 0] + wi1 * ciz - wi2 * ciy) - (vel[j, 0] + wj1 * cjz - wj2 * cjy)
+                vy = (vel[i, 1] + wi2 * cix - wi0 * ciz) - (vel[j, 1] + wj2 * cjx - wj0 * cjz)
+                vz = (vel[i, 2] + wi0 * ciy - wi1 * cix) - (vel[j, 2] + wj0 * cjy - wj1 * cjx)
+                fx, fy, fz, mx, my, mz = contact_force(
+                    nlaw, rlaw if WITH_ROLLING else 0, hist, k, nx, ny, nz, delta, vx, vy, vz,
+                    wi0 - wj0, wi1 - wj1, wi2 - wj2, cp, tmpl[i], tmpl[j], dt)
+                buf[tid, i, 0] += fx
+                buf[tid, i, 1] += fy
+                buf[tid, i, 2] += fz
+                buf[tid, i, 3] += ciy * fz - ciz * fy + mx
+                buf[tid, i, 4] += ciz * fx - cix * fz + my
+                buf[tid, i, 5] += cix * fy - ciy * fx + mz
+                buf[tid, j, 0] -= fx
+                buf[tid, j, 1] -= fy
+                buf[tid, j, 2] -= fz
+                buf[tid, j, 3] -= (cjy * fz - cjz * fy) + mx
+                buf[tid, j, 4] -= (cjz * fx - cjx * fz) + my
+                buf[tid, j, 5] -= (cjx * fy - cjy * fx) + mz
+
+
+@nb.njit(**JIT)
+def _compact(pcontact, npair, clist):
+    """Indices of the touching pairs into clist; returns their number."""
+    m = 0
+    for k in range(npair):
+        clist[m] = k
+        m += pcontact[k]
+    return m
 
 
 @nb.njit(**JIT)
@@ -119,13 +146,10 @@ def _edge_shared(face_edge, f, e):
     return face_edge[f, 0] == e or face_edge[f, 1] == e or face_edge[f, 2] == e
 
 
-@nb.njit(**PJIT)
-def _particle_forces(pos, vel, angvel, force, torque, active, radius, mass, inv_mass,
-                     inv_inertia, kp, lsize, mat, row, trow, tpair, pf, pti, ptj, pcontact,
-                     verts, faces, face_wall, face_edge, edge_vert, face_normal,
-                     wall_vel_now, wall_e, wall_mat, wrow, wcol, whist, cand_kind, cand_feat,
-                     cand_q, cand_f, tab_e, tab_mus, tab_mud, tab_mur, tab_ktr, tab_rd, tab_td,
-                     nlaw, tlaw, rlaw, g, dt, kick, ncontact):
+def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
+                     tmpl, buf, verts, faces, face_wall,
+                     face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist, cand_kind,
+                     cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
     hdt = 0.5 * dt
     for i in nb.prange(pos.shape[0]):
         if active[i] != 1:
@@ -137,23 +161,15 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, mass, inv_
         ty = 0.0
         tz = 0.0
         nc = 0
-        for k in range(row[i], row[i + 1]):
-            fx += pf[k, 0]
-            fy += pf[k, 1]
-            fz += pf[k, 2]
-            tx += pti[k, 0]
-            ty += pti[k, 1]
-            tz += pti[k, 2]
-            nc += pcontact[k]
-        for s in range(trow[i], trow[i + 1]):
-            k = tpair[s]
-            fx -= pf[k, 0]
-            fy -= pf[k, 1]
-            fz -= pf[k, 2]
-            tx += ptj[k, 0]
-            ty += ptj[k, 1]
-            tz += ptj[k, 2]
-            nc += pcontact[k]
+        for t in range(buf.shape[0]):
+            fx += buf[t, i, 0]
+            fy += buf[t, i, 1]
+            fz += buf[t, i, 2]
+            tx += buf[t, i, 3]
+            ty += buf[t, i, 4]
+            tz += buf[t, i, 5]
+            for c in range(6):
+                buf[t, i, c] = 0.0
         # ---- walls: closest features, then one contact per touched feature
         a0 = wrow[i]
         a1 = wrow[i + 1]
@@ -217,7 +233,7 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, mass, inv_
                     if not keep:
                         break
             if not keep:
-                for h in range(N_HISTORY):
+                for h in range(whist.shape[1]):
                     whist[u, h] = 0.0
                 cand_f[u, 0] = 0.0
                 cand_f[u, 1] = 0.0
@@ -229,9 +245,10 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, mass, inv_
             dz = cand_q[u, 2] - pz
             d = math.sqrt(dx * dx + dy * dy + dz * dz)
             if d > 1e-12 * ri:
-                nx = dx / d
-                ny = dy / d
-                nz = dz / d
+                inv_d = 1.0 / d
+                nx = dx * inv_d
+                ny = dy * inv_d
+                nz = dz * inv_d
             else:
                 nx = -face_normal[f, 0]
                 ny = -face_normal[f, 1]
@@ -244,16 +261,9 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, mass, inv_
             vx = vel[i, 0] + w1 * ciz - w2 * ciy - wall_vel_now[w, 0]
             vy = vel[i, 1] + w2 * cix - w0 * ciz - wall_vel_now[w, 1]
             vz = vel[i, 2] + w0 * ciy - w1 * cix - wall_vel_now[w, 2]
-            kw = wall_e[w] * lsize[i]
-            k_nl = kp[i] * kw / (kp[i] + kw)
-            ii = inv_inertia[i]
-            i_eff = 1.0 / ii if ii > 0.0 else math.inf
-            a = mat[i]
-            b = wall_mat[w]
-            cfx, cfy, cfz, mx, my, mz, fn = contact_force(
-                nlaw, tlaw, rlaw, whist, u, nx, ny, nz, delta, vx, vy, vz, w0, w1, w2,
-                k_nl, mass[i], i_eff, ri, tab_e[a, b], tab_mus[a, b], tab_mud[a, b],
-                tab_mur[a, b], tab_ktr[a, b], tab_rd[a, b], tab_td[a, b], dt)
+            cfx, cfy, cfz, mx, my, mz = contact_force(
+                nlaw, rlaw if WITH_ROLLING else 0, whist, u, nx, ny, nz, delta, vx, vy, vz, w0, w1, w2,
+                cpw, tmpl[i], w, dt)
             cand_f[u, 0] = cfx
             cand_f[u, 1] = cfy
             cand_f[u, 2] = cfz
@@ -283,10 +293,68 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, mass, inv_
                 angvel[i, 2] += tz * ii * hdt
 
 
-# serial twins of the parallel kernels: small scenes run without thread launches
-_kick_drift_s = nb.njit(**JIT)(_kick_drift.py_func)
-_pair_forces_s = nb.njit(**JIT)(_pair_forces.py_func)
-_particle_forces_s = nb.njit(**JIT)(_particle_forces.py_func)
+# kernel variants: parallel or serial (small scenes run without thread launches), and with
+# or without rolling resistance (a runtime rolling switch in the contact law costs 2x)
+_kick_drift_p = variant(_kick_drift, "_p", True)
+_kick_drift_s = variant(_kick_drift, "_s", False)
+_touching_p = variant(_touching, "_p", True)
+_touching_s = variant(_touching, "_s", False)
+_pair_forces_p = variant(_pair_forces, "_p", True, WITH_ROLLING=False)
+_pair_forces_s = variant(_pair_forces, "_s", False, WITH_ROLLING=False)
+_pair_forces_pr = variant(_pair_forces, "_pr", True, WITH_ROLLING=True)
+_pair_forces_sr = variant(_pair_forces, "_sr", False, WITH_ROLLING=True)
+_particle_forces_p = variant(_particle_forces, "_p", True, WITH_ROLLING=False)
+_particle_forces_s = variant(_particle_forces, "_s", False, WITH_ROLLING=False)
+_particle_forces_pr = variant(_particle_forces, "_pr", True, WITH_ROLLING=True)
+_particle_forces_sr = variant(_particle_forces, "_sr", False, WITH_ROLLING=True)
+
+
+@nb.njit(**JIT)
+def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
+            inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
+            face_wall, face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
+    """Contact forces of one step (then the second half kick if ``kick``), by variant."""
+    if par and rolling:
+        _touching_p(pos, radius, row, col, hist, pcontact)
+        ncon = _compact(pcontact, col.shape[0], cidx)
+        _pair_forces_pr(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
+                        buf)
+        _particle_forces_pr(pos, vel, angvel, force, torque, active, radius, inv_mass,
+                            inv_inertia, tmpl, buf, verts, faces, face_wall,
+                            face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+                            ncontact)
+    elif par:
+        _touching_p(pos, radius, row, col, hist, pcontact)
+        ncon = _compact(pcontact, col.shape[0], cidx)
+        _pair_forces_p(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
+                        buf)
+        _particle_forces_p(pos, vel, angvel, force, torque, active, radius, inv_mass,
+                           inv_inertia, tmpl, buf, verts, faces, face_wall,
+                           face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                           cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+                           ncontact)
+    elif rolling:
+        _touching_s(pos, radius, row, col, hist, pcontact)
+        ncon = _compact(pcontact, col.shape[0], cidx)
+        _pair_forces_sr(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
+                        buf)
+        _particle_forces_sr(pos, vel, angvel, force, torque, active, radius, inv_mass,
+                            inv_inertia, tmpl, buf, verts, faces, face_wall,
+                            face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+                            ncontact)
+    else:
+        _touching_s(pos, radius, row, col, hist, pcontact)
+        ncon = _compact(pcontact, col.shape[0], cidx)
+        _pair_forces_s(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
+                        buf)
+        _particle_forces_s(pos, vel, angvel, force, torque, active, radius, inv_mass,
+                           inv_inertia, tmpl, buf, verts, faces, face_wall,
+                           face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                           cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+                           ncontact)
 
 
 @nb.njit(**JIT)
@@ -315,11 +383,22 @@ def _grid(pos, active, cs0, max_cells):
 
 @nb.njit(**JIT)
 def _row_owner(row, npair):
+    """The first body of every pair of a CSR half list."""
     owner = np.empty(npair, np.int64)
     for i in range(row.shape[0] - 1):
         for k in range(row[i], row[i + 1]):
             owner[k] = i
     return owner
+
+
+@nb.njit(**JIT)
+def _add_pair_counts(row, col, pcontact, ncontact):
+    """Add particle-particle contacts to the wall-contact counts (before a record)."""
+    for i in range(row.shape[0] - 1):
+        for k in range(row[i], row[i + 1]):
+            if pcontact[k] != 0:
+                ncontact[i] += 1
+                ncontact[col[k]] += 1
 
 
 @nb.njit(**JIT)
@@ -377,10 +456,9 @@ def _record(fr, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, 
 
 @nb.njit(**JIT)
 def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at,
-             radius, mass, inv_mass, inv_inertia, kp, lsize, mat,
-             tab_e, tab_mus, tab_mud, tab_mur, tab_ktr, tab_rd, tab_td,
+             radius, mass, inv_mass, inv_inertia, tmpl, cp, cpw,
              verts0, vert_wall, faces, face_wall, face_edge, edge_vert, face_normal,
-             wall_vel, wall_t0, wall_t1, wall_e, wall_mat,
+             wall_vel, wall_t0, wall_t1,
              ins_particle, ins_time, ins_pos, ins_vel, ins_quat,
              rec_time, rec_pos, rec_vel, rec_w, rec_q, rec_cc, rec_ke, rec_nact, rec_wf,
              rec_wd, info):
@@ -399,11 +477,13 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     wall_e_per_mass = fpar[F_WALLE]
     nsteps = ipar[I_NSTEPS]
     dims = np.array([ipar[I_DX], ipar[I_DY], ipar[I_DZ]])
-    nlaw, tlaw, rlaw = ipar[I_NLAW], ipar[I_TLAW], ipar[I_RLAW]
+    nlaw, rlaw = ipar[I_NLAW], ipar[I_RLAW]
     check_every = ipar[I_CHECK]
     record_every = ipar[I_RECORD]
     moving = ipar[I_MOVING] != 0
     par = ipar[I_PARALLEL] != 0
+    nthreads = ipar[I_NTHREADS] if par else 1
+    rolling = rlaw != 0
     cs0 = cs
     max_cells = 4 * n + 64
 
@@ -429,33 +509,28 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     glo, cs, dims = _grid(pos, active, cs0, max_cells)
     empty_row = np.zeros(1, np.int64)
     empty_col = np.empty(0, np.int64)
-    empty_hist = np.empty((0, N_HISTORY))
-    row, col, hist, trow, tpair = build_pairs(pos, radius, active, glo, cs, dims, skin,
-                                              empty_row, empty_col, empty_hist)
+    empty_hist = np.empty((0, N_HISTORY_ROLLING if rlaw == 2 else N_HISTORY))
+    row, col, hist = build_pairs(pos, radius, active, glo, cs, dims, skin, empty_row,
+                                 empty_col, empty_hist)
     wrow, wcol, whist = build_wall_candidates(pos, radius, active, verts, faces, glo, cs, dims,
                                               skin, reach, empty_row, empty_col, empty_hist)
     rebuilds = 1
     pos_build = pos.copy()
+    pcontact = np.zeros(col.shape[0], np.int8)
+    cidx = np.zeros(col.shape[0], np.int64)
     row_i = _row_owner(row, col.shape[0])
-    pf = np.zeros((col.shape[0], 3))
-    pti = np.zeros((col.shape[0], 3))
-    ptj = np.zeros((col.shape[0], 3))
-    pcontact = np.zeros(col.shape[0], np.int64)
+    buf = np.zeros((nthreads, n, 6))
     cand_kind = np.zeros(wcol.shape[0], np.int64)
     cand_feat = np.zeros(wcol.shape[0], np.int64)
     cand_q = np.zeros((wcol.shape[0], 3))
     cand_f = np.zeros((wcol.shape[0], 3))
 
-    _pair_forces_s(pos, vel, angvel, radius, mass, inv_inertia, kp, mat, row_i, col, hist,
-                   tab_e, tab_mus, tab_mud, tab_mur, tab_ktr, tab_rd, tab_td, nlaw, tlaw, rlaw,
-                   dt, pf, pti, ptj, pcontact)
-    _particle_forces_s(pos, vel, angvel, force, torque, active, radius, mass, inv_mass,
-                       inv_inertia, kp, lsize, mat, row, trow, tpair, pf, pti, ptj, pcontact,
-                       verts, faces, face_wall, face_edge, edge_vert, face_normal, wall_vel_now,
-                       wall_e, wall_mat, wrow, wcol, whist, cand_kind, cand_feat, cand_q, cand_f,
-                       tab_e, tab_mus, tab_mud, tab_mur, tab_ktr, tab_rd, tab_td, nlaw, tlaw,
-                       rlaw, g, dt, False, ncontact)
+    _forces(False, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
+            inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
+            face_wall, face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, False, ncontact)
     frame = 0
+    _add_pair_counts(row, col, pcontact, ncontact)
     _record(frame, 0.0, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, wcol,
             cand_f, face_wall, wall_disp, rec_time, rec_pos, rec_vel, rec_w, rec_q, rec_cc,
             rec_ke, rec_nact, rec_wf, rec_wd)
@@ -468,7 +543,7 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     for step in range(1, nsteps + 1):
         t = step * dt
         if par:
-            _kick_drift(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
+            _kick_drift_p(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
                         pos_build, disp2, g, dt)
         else:
             _kick_drift_s(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
@@ -555,45 +630,27 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
             rebuild = 2.0 * dmax > skin or dmax + wmax > skin
         if rebuild:
             glo, cs, dims = _grid(pos, active, cs0, max_cells)
-            row, col, hist, trow, tpair = build_pairs(pos, radius, active, glo, cs, dims, skin,
-                                                      row, col, hist)
+            row, col, hist = build_pairs(pos, radius, active, glo, cs, dims, skin, row, col,
+                                         hist)
             wrow, wcol, whist = build_wall_candidates(pos, radius, active, verts, faces, glo,
                                                       cs, dims, skin, reach, wrow, wcol, whist)
             rebuilds += 1
             pos_build[:, :] = pos
             wall_disp_build[:, :] = wall_disp
             row_i = _row_owner(row, col.shape[0])
-            if pf.shape[0] < col.shape[0]:
-                pf = np.zeros((col.shape[0], 3))
-                pti = np.zeros((col.shape[0], 3))
-                ptj = np.zeros((col.shape[0], 3))
-                pcontact = np.zeros(col.shape[0], np.int64)
+            if pcontact.shape[0] < col.shape[0]:
+                pcontact = np.zeros(col.shape[0], np.int8)
+                cidx = np.zeros(col.shape[0], np.int64)
+            pcontact[:] = 1  # rows moved: the next force pass clears those not touching
             if cand_kind.shape[0] != wcol.shape[0]:
                 cand_kind = np.zeros(wcol.shape[0], np.int64)
                 cand_feat = np.zeros(wcol.shape[0], np.int64)
                 cand_q = np.zeros((wcol.shape[0], 3))
                 cand_f = np.zeros((wcol.shape[0], 3))
-        if par:
-            _pair_forces(pos, vel, angvel, radius, mass, inv_inertia, kp, mat, row_i, col, hist,
-                         tab_e, tab_mus, tab_mud, tab_mur, tab_ktr, tab_rd, tab_td, nlaw, tlaw,
-                         rlaw, dt, pf, pti, ptj, pcontact)
-            _particle_forces(pos, vel, angvel, force, torque, active, radius, mass, inv_mass,
-                             inv_inertia, kp, lsize, mat, row, trow, tpair, pf, pti, ptj,
-                             pcontact, verts, faces, face_wall, face_edge, edge_vert, face_normal,
-                             wall_vel_now, wall_e, wall_mat, wrow, wcol, whist, cand_kind,
-                             cand_feat, cand_q, cand_f, tab_e, tab_mus, tab_mud, tab_mur, tab_ktr,
-                             tab_rd, tab_td, nlaw, tlaw, rlaw, g, dt, True, ncontact)
-        else:
-            _pair_forces_s(pos, vel, angvel, radius, mass, inv_inertia, kp, mat, row_i, col,
-                           hist, tab_e, tab_mus, tab_mud, tab_mur, tab_ktr, tab_rd, tab_td, nlaw,
-                           tlaw, rlaw, dt, pf, pti, ptj, pcontact)
-            _particle_forces_s(pos, vel, angvel, force, torque, active, radius, mass, inv_mass,
-                               inv_inertia, kp, lsize, mat, row, trow, tpair, pf, pti, ptj,
-                               pcontact, verts, faces, face_wall, face_edge, edge_vert,
-                               face_normal, wall_vel_now, wall_e, wall_mat, wrow, wcol, whist,
-                               cand_kind, cand_feat, cand_q, cand_f, tab_e, tab_mus, tab_mud,
-                               tab_mur, tab_ktr, tab_rd, tab_td, nlaw, tlaw, rlaw, g, dt, True,
-                               ncontact)
+        _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
+                inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
+                face_wall, face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, True, ncontact)
         if step % check_every == 0 or step == nsteps:
             vmax2 = 0.0
             for i in range(n):
@@ -619,7 +676,8 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
             if status != STATUS_OK:
                 break
             bad = -1
-        if step % record_every == 0 and frame < rec_time.shape[0]:
+        if (step % record_every == 0 or step == nsteps) and frame < rec_time.shape[0]:
+            _add_pair_counts(row, col, pcontact, ncontact)
             _record(frame, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia,
                     wcol, cand_f, face_wall, wall_disp, rec_time, rec_pos, rec_vel, rec_w,
                     rec_q, rec_cc, rec_ke, rec_nact, rec_wf, rec_wd)

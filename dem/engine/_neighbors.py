@@ -181,7 +181,7 @@ def _exclusive_scan(count):
 
 @nb.njit(**JIT)
 def build_pairs(pos, radius, active, lo, cs, dims, skin, row_old, col_old, hist_old):
-    """Half neighbour list (CSR), its transpose and the carried-over history."""
+    """Half neighbour list (CSR) and the carried-over history."""
     n = pos.shape[0]
     cell_of, cstart, citems = bin_particles(pos, active, lo, cs, dims)
     count = np.zeros(n, np.int64)
@@ -192,19 +192,7 @@ def build_pairs(pos, radius, active, lo, cs, dims, skin, row_old, col_old, hist_
     _fill_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, col)
     hist = np.empty((npair, hist_old.shape[1]))
     _carry_history(row, col, row_old, col_old, hist_old, hist)
-    # transpose: for each particle, the pairs in which it is the second body
-    tcount = np.zeros(n, np.int64)
-    for k in range(npair):
-        tcount[col[k]] += 1
-    trow = _exclusive_scan(tcount)
-    tfill = trow[:-1].copy()
-    tpair = np.empty(npair, np.int64)
-    for i in range(n):
-        for k in range(row[i], row[i + 1]):
-            j = col[k]
-            tpair[tfill[j]] = k
-            tfill[j] += 1
-    return row, col, hist, trow, tpair
+    return row, col, hist
 
 
 @nb.njit(**JIT)

@@ -50,6 +50,7 @@ class Prepared:
     skin: float = 0.0
     max_speed: float = 0.0
     parallel: bool = False
+    material_of: list = field(default_factory=list)
 
 
 def _domain(scene: Scene, rmax: float) -> tuple[np.ndarray, np.ndarray]:
@@ -96,12 +97,10 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
     out.dt = dt
     out.nsteps = max(1, int(math.ceil(spec.duration / dt - 1e-9)))
     out.record_every = max(1, int(round(scene.output.every / dt)))
-    out.n_frames = out.nsteps // out.record_every + 1
+    out.n_frames = out.nsteps // out.record_every + 1 + int(out.nsteps % out.record_every != 0)
 
     mat_names = [m.name for m in scene.materials]
-    mat_index = {n: k for k, n in enumerate(mat_names)}
     out.material_names = mat_names
-    nmat = len(mat_names)
     sf = scene.softening_factor
 
     # ---- particles: initial blocks, then inlet-fed ones
@@ -172,30 +171,12 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
     out.template_of = template_of
 
     radius = np.array([templates[t].bounding_radius for t in template_of], float)
-    lsize = np.array([templates[t].equivalent_diameter for t in template_of], float)
     dens = np.array([scene.material(templates[t].material).density for t in template_of])
     mass = np.array([templates[t].volume for t in template_of]) * dens
     inertia = np.array([templates[t].principal_inertia_per_density().min()
                         for t in template_of]) * dens
     inv_inertia = np.where(np.isfinite(inertia), 1.0 / inertia, 0.0)
-    mat = np.array([mat_index[templates[t].material] for t in template_of], np.int64)
-    emod = np.array([scene.material(templates[t].material).youngs_modulus for t in template_of])
-    kp = spring_stiffness(sf * emod, lsize)
-
-    # ---- interaction tables
-    tabs = {k: np.full((nmat, nmat), np.nan)
-            for k in ("e", "mus", "mud", "mur", "ktr", "rd", "td")}
-    for it in scene.interactions:
-        a, b = mat_index[it.a], mat_index[it.b]
-        vals = {
-            "e": it.restitution, "mus": it.static_friction, "mud": it.dynamic_friction,
-            "mur": it.rolling_resistance,
-            "ktr": scene.law_value(it.a, it.b, "tangential", "tangential_stiffness_ratio"),
-            "rd": it.law_parameters.get("rolling_damping_ratio", 0.3),
-            "td": scene.law_value(it.a, it.b, "tangential", "tangential_damping_ratio"),
-        }
-        for k, v in vals.items():
-            tabs[k][a, b] = tabs[k][b, a] = v
+    out.material_of = [templates[t].material for t in template_of]
 
     # ---- walls
     verts_l, faces_l, face_wall_l, vert_wall_l, edges_l, face_edge_l = [], [], [], [], [], []
@@ -205,8 +186,6 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
     wall_vel = np.zeros((nwall, 3))
     wall_t0 = np.zeros(nwall)
     wall_t1 = np.full(nwall, np.inf)
-    wall_e = np.zeros(nwall)
-    wall_mat = np.zeros(nwall, np.int64)
     for w_i, w in enumerate(scene.walls):
         v, f = w.vertices, w.faces
         verts_l.append(v)
@@ -223,9 +202,6 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
             wall_vel[w_i] = w.motion.velocity
             wall_t0[w_i] = w.motion.start
             wall_t1[w_i] = w.motion.stop
-        wm = scene.material(w.material)
-        wall_e[w_i] = sf * wm.youngs_modulus
-        wall_mat[w_i] = mat_index[w.material]
     if nwall:
         verts = np.vstack(verts_l)
         faces = np.vstack(faces_l).astype(np.int64)
@@ -244,10 +220,11 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         face_edge = np.zeros((0, 3), np.int64)
         face_normal = np.zeros((0, 3))
     out.wall_names = [w.name for w in scene.walls]
+    cp, cpw = contact_tables(scene, templates)
 
     # ---- domain, grid, limits
     rmax = float(radius.max())
-    dmin = float(lsize.min())
+    dmin = min(t.equivalent_diameter for t in templates)
     skin = spec.skin if spec.skin is not None else 0.3 * dmin
     out.skin = skin
     lo, hi = _domain(scene, rmax)
@@ -288,18 +265,16 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
                      wall_e_per_mass], float)
     ipar = np.array([out.nsteps, *dims, laws["normal"].code, laws["tangential"].code,
                      laws["rolling"].code, spec.check_every, out.record_every, int(moving),
-                     int(parallel)],
+                     int(parallel), int(threads_available)],
                     np.int64)
     nf = out.n_frames
     out.arrays = dict(
         fpar=fpar, ipar=ipar, pos=pos, vel=vel, angvel=angvel, quat=quat, active=active,
         inserted_at=inserted_at, removed_at=np.full(n, np.nan), radius=radius, mass=mass,
-        inv_mass=1.0 / mass, inv_inertia=inv_inertia, kp=kp, lsize=lsize, mat=mat,
-        tab_e=tabs["e"], tab_mus=tabs["mus"], tab_mud=tabs["mud"], tab_mur=tabs["mur"],
-        tab_ktr=tabs["ktr"], tab_rd=tabs["rd"], tab_td=tabs["td"],
+        inv_mass=1.0 / mass, inv_inertia=inv_inertia, tmpl=template_of, cp=cp, cpw=cpw,
         verts0=np.ascontiguousarray(verts, float), vert_wall=vert_wall, faces=faces,
         face_wall=face_wall, face_edge=face_edge, edge_vert=edge_vert, face_normal=face_normal,
-        wall_vel=wall_vel, wall_t0=wall_t0, wall_t1=wall_t1, wall_e=wall_e, wall_mat=wall_mat,
+        wall_vel=wall_vel, wall_t0=wall_t0, wall_t1=wall_t1,
         ins_particle=ins_particle, ins_time=ins_time, ins_pos=ins_pos, ins_vel=ins_vel,
         ins_quat=ins_quat,
         rec_time=np.full(nf, np.nan), rec_pos=np.full((nf, n, 3), np.nan),
@@ -310,3 +285,64 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         info=np.zeros(6, np.int64),
     )
     return out
+
+
+def _reduced(a: float, b: float) -> float:
+    """a b / (a + b) with infinite members (non-rotating bodies) handled."""
+    if math.isinf(a):
+        return b
+    if math.isinf(b):
+        return a
+    return a * b / (a + b)
+
+
+def _row(scene: Scene, it, k_nl: float, m_eff: float, i_eff: float, r_eff: float) -> np.ndarray:
+    """One contact-parameter row (columns C_* of dem.engine._laws)."""
+    a, b = it.a, it.b
+    e = it.restitution
+    ktr = scene.law_value(a, b, "tangential", "tangential_stiffness_ratio")
+    zeta_t = scene.law_value(a, b, "tangential", "tangential_damping_ratio")
+    rolling = scene.laws.resolve()["rolling"]
+    zeta_r = (scene.law_value(a, b, "rolling", "rolling_damping_ratio")
+              if any(p.name == "rolling_damping_ratio" for p in rolling.parameters) else 0.0)
+    le = math.log(e)
+    beta = -le / math.sqrt(math.pi**2 + le**2)
+    k_t = ktr * k_nl
+    mu_r = it.rolling_resistance
+    k_r = 2.25 * mu_r**2 * k_nl * r_eff**2
+    c_r = 2 * zeta_r * math.sqrt(i_eff * k_r) if math.isfinite(i_eff) else 0.0
+    return np.array([k_nl, k_nl / e**2, k_t, 1.0 / k_t, 2 * beta * math.sqrt(m_eff * k_nl),
+                     2 * zeta_t * math.sqrt(m_eff * k_t), it.static_friction,
+                     it.dynamic_friction, mu_r, r_eff, k_r, c_r, i_eff])
+
+
+def contact_tables(scene: Scene, templates: list) -> tuple[np.ndarray, np.ndarray]:
+    """Contact parameters per template pair and per template-wall pair.
+
+    Stiffness K = E L per body (E softened, L the equivalent diameter), in
+    series; reduced mass, moment of inertia and radius of the pair; damping
+    coefficients from the restitution and damping ratios.
+    """
+    sf = scene.softening_factor
+    nt, nw = len(templates), len(scene.walls)
+    cp = np.zeros((nt, nt, 13))
+    cpw = np.zeros((nt, max(nw, 1), 13))
+    props = []
+    for t in templates:
+        mat = scene.material(t.material)
+        inertia = float(t.principal_inertia_per_density().min()) * mat.density
+        props.append((spring_stiffness(sf * mat.youngs_modulus, t.equivalent_diameter),
+                      t.mass(mat.density), inertia, t.bounding_radius))
+    for i, ti in enumerate(templates):
+        ki, mi, ii, ri = props[i]
+        for j, tj in enumerate(templates):
+            kj, mj, ij, rj = props[j]
+            it = scene.interaction(ti.material, tj.material)
+            cp[i, j] = _row(scene, it, ki * kj / (ki + kj), mi * mj / (mi + mj),
+                            _reduced(ii, ij), ri * rj / (ri + rj))
+        for w_i, w in enumerate(scene.walls):
+            wm = scene.material(w.material)
+            kw = spring_stiffness(sf * wm.youngs_modulus, ti.equivalent_diameter)
+            it = scene.interaction(ti.material, w.material)
+            cpw[i, w_i] = _row(scene, it, ki * kw / (ki + kw), mi, ii, ri)
+    return cp, cpw

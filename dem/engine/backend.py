@@ -67,7 +67,7 @@ class NumbaBackend:
         a = prep.arrays
         info = a["info"]
         fr = slice(0, frames)
-        mats = [prep.material_names[m] for m in a["mat"]]
+        mats = prep.material_of
         attrs = {
             "backend": "numba",
             **scene.laws.as_attrs(),
