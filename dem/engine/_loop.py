@@ -148,7 +148,7 @@ def _edge_shared(face_edge, f, e):
 
 def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
                      tmpl, buf, verts, faces, face_wall,
-                     face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist, cand_kind,
+                     face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
                      cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
     hdt = 0.5 * dt
     for i in nb.prange(pos.shape[0]):
@@ -177,8 +177,27 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
         ri = radius[i]
         for u in range(a0, a1):
             f = wcol[u]
-            qx, qy, qz, reg = closest_point_triangle(
-                px, py, pz, verts[faces[f, 0]], verts[faces[f, 1]], verts[faces[f, 2]])
+            va = faces[f, 0]
+            apx = px - verts[va, 0]
+            apy = py - verts[va, 1]
+            apz = pz - verts[va, 2]
+            dist = apx * face_geom[f, 0] + apy * face_geom[f, 1] + apz * face_geom[f, 2]
+            if dist >= ri or dist <= -ri:  # beyond the plane: cannot touch
+                cand_kind[u] = -1
+                continue
+            # fast path: the projection falls inside the face (barycentric test)
+            d20 = apx * face_geom[f, 3] + apy * face_geom[f, 4] + apz * face_geom[f, 5]
+            d21 = apx * face_geom[f, 6] + apy * face_geom[f, 7] + apz * face_geom[f, 8]
+            bv = (face_geom[f, 11] * d20 - face_geom[f, 10] * d21) * face_geom[f, 12]
+            bw = (face_geom[f, 9] * d21 - face_geom[f, 10] * d20) * face_geom[f, 12]
+            if bv > 0.0 and bw > 0.0 and bv + bw < 1.0:
+                qx = px - dist * face_geom[f, 0]
+                qy = py - dist * face_geom[f, 1]
+                qz = pz - dist * face_geom[f, 2]
+                reg = FACE
+            else:
+                qx, qy, qz, reg = closest_point_triangle(
+                    px, py, pz, verts[faces[f, 0]], verts[faces[f, 1]], verts[faces[f, 2]])
             cand_q[u, 0] = qx
             cand_q[u, 1] = qy
             cand_q[u, 2] = qz
@@ -250,9 +269,9 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
                 ny = dy * inv_d
                 nz = dz * inv_d
             else:
-                nx = -face_normal[f, 0]
-                ny = -face_normal[f, 1]
-                nz = -face_normal[f, 2]
+                nx = -face_geom[f, 0]  # centre on the face: push along its normal
+                ny = -face_geom[f, 1]
+                nz = -face_geom[f, 2]
             delta = ri - d
             li = ri - 0.5 * delta
             cix, ciy, ciz = li * nx, li * ny, li * nz
@@ -312,7 +331,7 @@ _particle_forces_sr = variant(_particle_forces, "_sr", False, WITH_ROLLING=True)
 @nb.njit(**JIT)
 def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
             inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
-            face_wall, face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+            face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
             cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
     """Contact forces of one step (then the second half kick if ``kick``), by variant."""
     if par and rolling:
@@ -322,7 +341,7 @@ def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_m
                         buf)
         _particle_forces_pr(pos, vel, angvel, force, torque, active, radius, inv_mass,
                             inv_inertia, tmpl, buf, verts, faces, face_wall,
-                            face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                            face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
                             cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
                             ncontact)
     elif par:
@@ -332,7 +351,7 @@ def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_m
                         buf)
         _particle_forces_p(pos, vel, angvel, force, torque, active, radius, inv_mass,
                            inv_inertia, tmpl, buf, verts, faces, face_wall,
-                           face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                           face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
                            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
                            ncontact)
     elif rolling:
@@ -342,7 +361,7 @@ def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_m
                         buf)
         _particle_forces_sr(pos, vel, angvel, force, torque, active, radius, inv_mass,
                             inv_inertia, tmpl, buf, verts, faces, face_wall,
-                            face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                            face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
                             cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
                             ncontact)
     else:
@@ -352,7 +371,7 @@ def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_m
                         buf)
         _particle_forces_s(pos, vel, angvel, force, torque, active, radius, inv_mass,
                            inv_inertia, tmpl, buf, verts, faces, face_wall,
-                           face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                           face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
                            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
                            ncontact)
 
@@ -457,7 +476,7 @@ def _record(fr, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, 
 @nb.njit(**JIT)
 def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at,
              radius, mass, inv_mass, inv_inertia, tmpl, cp, cpw,
-             verts0, vert_wall, faces, face_wall, face_edge, edge_vert, face_normal,
+             verts0, vert_wall, faces, face_wall, face_edge, edge_vert, face_geom,
              wall_vel, wall_t0, wall_t1,
              ins_particle, ins_time, ins_pos, ins_vel, ins_quat,
              rec_time, rec_pos, rec_vel, rec_w, rec_q, rec_cc, rec_ke, rec_nact, rec_wf,
@@ -527,7 +546,7 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
 
     _forces(False, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
             inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
-            face_wall, face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+            face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
             cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, False, ncontact)
     frame = 0
     _add_pair_counts(row, col, pcontact, ncontact)
@@ -649,7 +668,7 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
                 cand_f = np.zeros((wcol.shape[0], 3))
         _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
                 inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
-                face_wall, face_edge, edge_vert, face_normal, wall_vel_now, wrow, wcol, whist,
+                face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
                 cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, True, ncontact)
         if step % check_every == 0 or step == nsteps:
             vmax2 = 0.0

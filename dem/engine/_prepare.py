@@ -212,13 +212,19 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         a, b, c = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
         fn = np.cross(b - a, c - a)
         face_normal = fn / np.linalg.norm(fn, axis=1)[:, None]
+        e1, e2 = b - a, c - a
+        d00, d01, d11 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+        # unit normal, edges from vertex a, and the barycentric Gram terms (translation-only
+        # motions keep them constant)
+        face_geom = np.column_stack([face_normal, e1, e2, d00, d01, d11,
+                                     1.0 / (d00 * d11 - d01 * d01)])
     else:
         verts = np.zeros((0, 3))
         faces = np.zeros((0, 3), np.int64)
         face_wall = vert_wall = np.zeros(0, np.int64)
         edge_vert = np.zeros((0, 2), np.int64)
         face_edge = np.zeros((0, 3), np.int64)
-        face_normal = np.zeros((0, 3))
+        face_geom = np.zeros((0, 13))
     out.wall_names = [w.name for w in scene.walls]
     cp, cpw = contact_tables(scene, templates)
 
@@ -273,7 +279,7 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         inserted_at=inserted_at, removed_at=np.full(n, np.nan), radius=radius, mass=mass,
         inv_mass=1.0 / mass, inv_inertia=inv_inertia, tmpl=template_of, cp=cp, cpw=cpw,
         verts0=np.ascontiguousarray(verts, float), vert_wall=vert_wall, faces=faces,
-        face_wall=face_wall, face_edge=face_edge, edge_vert=edge_vert, face_normal=face_normal,
+        face_wall=face_wall, face_edge=face_edge, edge_vert=edge_vert, face_geom=face_geom,
         wall_vel=wall_vel, wall_t0=wall_t0, wall_t1=wall_t1,
         ins_particle=ins_particle, ins_time=ins_time, ins_pos=ins_pos, ins_vel=ins_vel,
         ins_quat=ins_quat,
