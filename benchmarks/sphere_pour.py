@@ -41,7 +41,7 @@ from _lammps_pour import demo_spec, lammps_available, run_lammps_pour  # noqa: E
 import dem  # noqa: E402
 
 
-def graincal_scene(spec: dict) -> dem.Scene:
+def graincal_scene(spec: dict, normal: str = "hysteretic_linear_spring") -> dem.Scene:
     """Our scene for the LAMMPS spec (see the module docstring)."""
     d = spec["diameter"]
     e_mod = 2 * spec["kn"] / d  # K_p = E d, two in series -> E d / 2 = kn
@@ -55,15 +55,15 @@ def graincal_scene(spec: dict) -> dem.Scene:
     return dem.Scene(
         materials=[grain, wall_mat], interactions=inter,
         particles=[dem.Particles(dem.Sphere(d / 2, "grain"), spec["positions"])],
-        walls=walls, gravity=(0, 0, -spec["gravity"]),
+        walls=walls, gravity=(0, 0, -spec["gravity"]), laws=dem.ContactLaws(normal=normal),
         domain=((x0 - 0.01, y0 - 0.01, z0 - 0.01), (x1 + 0.01, y1 + 0.01, z1 + 0.05)),
         output=dem.Output(every=spec["dt"] * spec["steps"] / 4,
                           variables=("position", "velocity")),
     )
 
 
-def run_graincal(spec: dict, threads: int) -> dict:
-    scene = graincal_scene(spec)
+def run_graincal(spec: dict, threads: int, normal: str = "hysteretic_linear_spring") -> dict:
+    scene = graincal_scene(spec, normal)
     run_spec = dem.RunSpec(duration=spec["dt"] * spec["steps"], time_step=spec["dt"],
                            threads=threads)
     ds = dem.run(scene, run_spec)
@@ -110,12 +110,19 @@ def main(argv: list[str]) -> int:
     warm_s = startup_time(None)
     print(f"graincal numba compile (cold cache): {compile_s:.1f} s; warm start (cached): "
           f"{warm_s:.2f} s")
+    warm = dict(spec, steps=100)  # load the cached kernels in this process before timing
+    for th in (1, 2):
+        run_graincal(warm, th)
     ours = {th: run_graincal(spec, th) for th in (1, 2)}
     for th, r in ours.items():
         print(f"graincal {th} thread{'s' if th > 1 else ''}: {r['particle_steps_per_s']:.3e} "
               f"particle-steps/s ({r['wall_s']:.2f} s, {r['rebuilds']} list rebuilds, "
               f"layer {r['layer']}); final mean z {r['final_mean_z'] * 1e3:.2f} mm, "
               f"max speed {r['final_max_speed']:.3f} m/s")
+    same = run_graincal(spec, 1, "linear_spring_dashpot")
+    print(f"graincal with LAMMPS's model (linear_spring_dashpot), 1 thread: "
+          f"{same['particle_steps_per_s']:.3e} particle-steps/s; final mean z "
+          f"{same['final_mean_z'] * 1e3:.2f} mm, max speed {same['final_max_speed']:.3f} m/s")
     why = lammps_available()
     if why is not None:
         print(f"LAMMPS not run: {why}")

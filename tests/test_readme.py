@@ -23,3 +23,29 @@ def test_quick_start_has_two_commands():
 def test_ci_runs_the_readme_commands():
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert "readme_commands.py README.md" in ci
+
+
+def _python_block_after(heading: str) -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text[text.index(heading):]
+    start = section.index("```python\n") + len("```python\n")
+    return section[start:section.index("```", start)]
+
+
+def test_readme_dem_example_pours_spheres_into_the_box():
+    """The README's first DEM run: every particle the inlet feeds (0.1 kg/s for 0.2 s of
+    0.35 g spheres: 57) lands in the box, and by t = 0.6 s less than 1% of the potential
+    energy they released (a fall of about 0.1 m) is left as kinetic energy."""
+    import numpy as np
+
+    env: dict = {}
+    exec(_python_block_after("### DEM runs"), env)
+    run = env["run"]
+    mass = 1306 * 4 / 3 * np.pi * 0.004**3
+    assert run.attrs["inserted"] == round(0.1 * 0.2 / mass)
+    x = run.position[-1].values
+    assert np.all(np.isfinite(x))
+    assert np.all(np.abs(x[:, :2]) <= 0.05 - 0.004 * 0.99)
+    assert np.all(x[:, 2] >= 0.004 * 0.99)
+    released = run.attrs["inserted"] * mass * 9.81 * (0.1 - 0.004)
+    assert float(run.kinetic_energy[-1]) < 0.01 * released
