@@ -26,31 +26,48 @@ F_DT, F_GX, F_GY, F_GZ, F_LOX, F_LOY, F_LOZ, F_HIX, F_HIY, F_HIZ, F_CS, F_SKIN, 
     F_MAXV, F_REACH, F_GREF, F_WALLE = range(16)
 # ipar slots
 (I_NSTEPS, I_DX, I_DY, I_DZ, I_NLAW, I_TLAW, I_RLAW, I_CHECK, I_RECORD, I_MOVING, I_PARALLEL,
- I_NTHREADS) = range(12)
+ I_NTHREADS, I_ORIENT) = range(13)
 # info slots (returned)
 O_STATUS, O_STEP, O_PARTICLE, O_REBUILDS, O_FRAMES, O_INSERTED = range(6)
 
 
 def _kick_drift(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
-                pos_build, disp2, g, dt):
+                pos_build, g, dt, lo, hi, orient, tstat):
+    """First half kick and drift; per thread, the largest squared displacement since the
+    last list build (``tstat[thread, 0]``) and the number of particles now outside the
+    domain (``tstat[thread, 1]``). Orientations are integrated only if ``orient``."""
     hdt = 0.5 * dt
-    for i in nb.prange(pos.shape[0]):
-        if active[i] != 1:
-            disp2[i] = 0.0
-            continue
-        im = inv_mass[i]
-        for a in range(3):
-            vel[i, a] += (force[i, a] * im + g[a]) * hdt
-            pos[i, a] += vel[i, a] * dt
-        ii = inv_inertia[i]
-        if ii > 0.0:
+    n = pos.shape[0]
+    nchunk = 4 * tstat.shape[0]
+    per = (n + nchunk - 1) // nchunk
+    for chunk in nb.prange(nchunk):
+        tid = nb.get_thread_id()
+        dmax = tstat[tid, 0]
+        nout = tstat[tid, 1]
+        for i in range(min(n, chunk * per), min(n, (chunk + 1) * per)):
+            if active[i] != 1:
+                continue
+            im = inv_mass[i]
             for a in range(3):
-                angvel[i, a] += torque[i, a] * ii * hdt
-            quat_integrate(quat, i, angvel[i, 0], angvel[i, 1], angvel[i, 2], dt)
-        dx = pos[i, 0] - pos_build[i, 0]
-        dy = pos[i, 1] - pos_build[i, 1]
-        dz = pos[i, 2] - pos_build[i, 2]
-        disp2[i] = dx * dx + dy * dy + dz * dz
+                vel[i, a] += (force[i, a] * im + g[a]) * hdt
+                pos[i, a] += vel[i, a] * dt
+            ii = inv_inertia[i]
+            if ii > 0.0:
+                for a in range(3):
+                    angvel[i, a] += torque[i, a] * ii * hdt
+                if orient:
+                    quat_integrate(quat, i, angvel[i, 0], angvel[i, 1], angvel[i, 2], dt)
+            dx = pos[i, 0] - pos_build[i, 0]
+            dy = pos[i, 1] - pos_build[i, 1]
+            dz = pos[i, 2] - pos_build[i, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 > dmax:
+                dmax = d2
+            if not (lo[0] <= pos[i, 0] <= hi[0] and lo[1] <= pos[i, 1] <= hi[1]
+                    and lo[2] <= pos[i, 2] <= hi[2]):
+                nout += 1.0
+        tstat[tid, 0] = dmax
+        tstat[tid, 1] = nout
 
 
 WITH_ROLLING = True  # compile-time switch, overridden per kernel variant
@@ -503,13 +520,14 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     par = ipar[I_PARALLEL] != 0
     nthreads = ipar[I_NTHREADS] if par else 1
     rolling = rlaw != 0
+    orient = ipar[I_ORIENT] != 0
     cs0 = cs
     max_cells = 4 * n + 64
 
     force = np.zeros((n, 3))
     torque = np.zeros((n, 3))
     ncontact = np.zeros(n, np.int64)
-    disp2 = np.zeros(n)
+    tstat = np.zeros((nthreads, 8))  # per thread: max displacement^2, particles outside
     verts = verts0.copy()
     wall_disp = np.zeros((nw, 3))
     wall_vel_now = np.zeros((nw, 3))
@@ -561,12 +579,18 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     step = 0
     for step in range(1, nsteps + 1):
         t = step * dt
+        tstat[:, :2] = 0.0
         if par:
             _kick_drift_p(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
-                        pos_build, disp2, g, dt)
+                          pos_build, g, dt, lo, hi, orient, tstat)
         else:
             _kick_drift_s(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
-                          pos_build, disp2, g, dt)
+                          pos_build, g, dt, lo, hi, orient, tstat)
+        dmax2 = 0.0
+        nout = 0.0
+        for r in range(tstat.shape[0]):
+            dmax2 = max(dmax2, tstat[r, 0])
+            nout += tstat[r, 1]
         rebuild = False
         if moving:
             for w in range(nw):
@@ -580,22 +604,23 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
                 for a in range(3):
                     verts[v, a] = verts0[v, a] + wall_disp[w, a]
         # particles leaving the domain are removed; leaving at an absurd speed is a blow-up
-        for i in range(n):
-            if active[i] == 1:
-                out = False
-                for a in range(3):
-                    x = pos[i, a]
-                    if not (lo[a] <= x <= hi[a]):
-                        out = True
-                if out:
-                    sp = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-                    if not (sp <= max_speed):
-                        status = STATUS_NAN if sp != sp else STATUS_SPEED
-                        bad = i
-                        break
-                    active[i] = 2
-                    removed_at[i] = t
-                    rebuild = True
+        if nout > 0.0:
+            for i in range(n):
+                if active[i] == 1:
+                    out = False
+                    for a in range(3):
+                        x = pos[i, a]
+                        if not (lo[a] <= x <= hi[a]):
+                            out = True
+                    if out:
+                        sp = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+                        if not (sp <= max_speed):
+                            status = STATUS_NAN if sp != sp else STATUS_SPEED
+                            bad = i
+                            break
+                        active[i] = 2
+                        removed_at[i] = t
+                        rebuild = True
         if status != STATUS_OK:
             break
         # inlets
@@ -634,10 +659,6 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
             rebuild = True
         # neighbour lists
         if not rebuild:
-            dmax2 = 0.0
-            for i in range(n):
-                if disp2[i] > dmax2:
-                    dmax2 = disp2[i]
             dmax = math.sqrt(dmax2)
             wmax = 0.0
             if moving:

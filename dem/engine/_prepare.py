@@ -265,13 +265,16 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
     else:
         parallel = spec.threads > 1
     out.parallel = parallel
+    # sphere orientations do not change the dynamics: integrate them only if recorded
+    orient = "orientation" in scene.output.variables or \
+        any(t.kind != "sphere" for t in templates)
     moving = bool(np.any(np.linalg.norm(wall_vel, axis=1) > 0)) if nwall else False
     laws = scene.laws.resolve()
     fpar = np.array([dt, *g, *lo, *hi, cs, skin, max_speed, rmax + skin, gref,
                      wall_e_per_mass], float)
     ipar = np.array([out.nsteps, *dims, laws["normal"].code, laws["tangential"].code,
                      laws["rolling"].code, spec.check_every, out.record_every, int(moving),
-                     int(parallel), int(threads_available)],
+                     int(parallel), int(threads_available), int(orient)],
                     np.int64)
     nf = out.n_frames
     out.arrays = dict(
