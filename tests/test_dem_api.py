@@ -717,3 +717,21 @@ def test_sphere_bouncing_in_a_box_stays_inside():
     # without the side walls it would have left: it bounced off them several times
     assert np.sum(np.diff(np.sign(v[:, 0])) != 0) >= 2
     assert np.sum(np.diff(np.sign(v[:, 1])) != 0) >= 1
+
+
+def test_numba_backend_refuses_a_shape_it_does_not_simulate():
+    class Cube(dem.ParticleTemplate):
+        kind = "polyhedron"
+        material = "grain"
+        volume = 1e-6
+        bounding_radius = 0.001
+
+        def principal_inertia_per_density(self):
+            return np.full(3, 1e-12)
+
+    cube = Cube()
+    s = dem.Scene(materials=[dem.Material("grain", 1200.0, 1e6)],
+                  interactions=[dem.Interaction("grain", "grain", 0.5, 0.5, 0.5)],
+                  particles=[dem.Particles(cube, [[0.0, 0.0, 0.0]])])
+    with pytest.raises(ValueError, match="polyhedron"):
+        dem.run(s, dem.RunSpec(duration=1e-3, threads=1))

@@ -34,7 +34,16 @@ class NumbaBackend:
     name = "numba"
     laws = {family: set(keys) for family, keys in available_laws().items()}
 
+    #: particle shapes this engine simulates
+    kinds = ("sphere",)
+
     def run(self, scene: Scene, spec: RunSpec) -> xr.Dataset:
+        for t in [b.template for b in scene.particles] + [i.template for i in scene.inlets]:
+            if t.kind not in self.kinds:
+                raise ValueError(
+                    f"The numba backend simulates {list(self.kinds)} particles; the template "
+                    f"{t!r} is a {t.kind!r}. Convex polyhedra arrive with the particles layer."
+                )
         threads = set_threads(spec.threads)
         prep = prepare(scene, spec, threads)
         if not prep.parallel:
