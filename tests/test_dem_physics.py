@@ -210,6 +210,32 @@ def test_oblique_sliding_impact_follows_coulomb(law):
     assert abs(rebound - expected) < 0.2
 
 
+@pytest.mark.parametrize("law", NORMAL_LAWS)
+def test_oblique_sliding_impact_between_spheres_follows_coulomb(law):
+    """Two spheres meet with relative normal speed 1 m/s and tangential 3 m/s (sliding
+    throughout): each gets dv_t = mu J / m, J = m_eff * (compressive impulse ratio) * v_n, and
+    spins w r = 5/2 dv_t. Stiff (E = 5 GPa) so the line of centres turns by under 0.5 degree
+    during the contact."""
+    e, mu, vn, vt = 0.6, 0.2, 1.0, 3.0
+    stiff = dem.Material("grain", 1200.0, 5e9, 0.3)
+    s = dem.Scene(materials=[stiff], interactions=[dem.Interaction("grain", "grain", e, mu, mu)],
+                  particles=[dem.Particles(dem.Sphere(R, "grain"), [[-R, 0, 0], [R, 0, 0]],
+                                           velocities=[[vn / 2, vt / 2, 0],
+                                                       [-vn / 2, -vt / 2, 0]])],
+                  gravity=(0, 0, 0), laws=dem.ContactLaws(normal=law), domain=BIG,
+                  output=dem.Output(every=1e-3))
+    ds = dem.run(s, dem.RunSpec(duration=0.002, safe_fraction=0.05))
+    assert int(ds.contact_count[-1].max()) == 0
+    v = ds.velocity[-1].values
+    w = ds.angular_velocity[-1].values
+    dvt = vt / 2 - v[0, 1]
+    expected = mu * 0.5 * _compressive_impulse_ratio(law, e) * vn
+    np.testing.assert_allclose(dvt, expected, rtol=0.02)
+    np.testing.assert_allclose(v[1, 1], -v[0, 1], rtol=1e-9)  # equal and opposite
+    np.testing.assert_allclose(-w[0, 2] * R, 2.5 * dvt, rtol=0.02)
+    np.testing.assert_allclose(w[1, 2], w[0, 2], rtol=1e-9)  # both spin the same way
+
+
 # ---------------------------------------------------------------- conservation
 @pytest.mark.parametrize("law", NORMAL_LAWS)
 @pytest.mark.parametrize("rolling", dem.available_laws("rolling"))
