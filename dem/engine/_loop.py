@@ -298,7 +298,8 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
             vy = vel[i, 1] + w2 * cix - w0 * ciz - wall_vel_now[w, 1]
             vz = vel[i, 2] + w0 * ciy - w1 * cix - wall_vel_now[w, 2]
             cfx, cfy, cfz, mx, my, mz = contact_force(
-                nlaw, rlaw if WITH_ROLLING else 0, whist, u, nx, ny, nz, delta, vx, vy, vz, w0, w1, w2,
+                nlaw, rlaw if WITH_ROLLING else 0, whist, u, nx, ny, nz, delta, vx, vy, vz,
+                w0, w1, w2,
                 cpw, tmpl[i], w, dt)
             cand_f[u, 0] = cfx
             cand_f[u, 1] = cfy
@@ -345,52 +346,59 @@ _particle_forces_pr = variant(_particle_forces, "_pr", True, WITH_ROLLING=True)
 _particle_forces_sr = variant(_particle_forces, "_sr", False, WITH_ROLLING=True)
 
 
+def _forces_v(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl, cp,
+              row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall, face_edge,
+              edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind, cand_feat,
+              cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
+    """Contact forces of one step (then the second half kick if ``kick``) with the kernels
+    a variant names in its constants ``_TOUCH``, ``_PAIRS`` and ``_PARTICLES``."""
+    _TOUCH(pos, radius, row, col, hist, pcontact)
+    ncon = _compact(pcontact, col.shape[0], cidx)
+    _PAIRS(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon, buf)
+    _PARTICLES(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl, buf,
+               verts, faces, face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow,
+               wcol, whist, cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+               ncontact)
+
+
+_forces_p = variant(_forces_v, "_p", False, _TOUCH=_touching_p, _PAIRS=_pair_forces_p,
+                    _PARTICLES=_particle_forces_p)
+_forces_pr = variant(_forces_v, "_pr", False, _TOUCH=_touching_p, _PAIRS=_pair_forces_pr,
+                     _PARTICLES=_particle_forces_pr)
+_forces_s = variant(_forces_v, "_s", False, _TOUCH=_touching_s, _PAIRS=_pair_forces_s,
+                    _PARTICLES=_particle_forces_s)
+_forces_sr = variant(_forces_v, "_sr", False, _TOUCH=_touching_s, _PAIRS=_pair_forces_sr,
+                     _PARTICLES=_particle_forces_sr)
+
+
 @nb.njit(**JIT)
 def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
             inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
             face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
             cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
-    """Contact forces of one step (then the second half kick if ``kick``), by variant."""
+    """Contact forces of one step, by variant: threads or not, rolling resistance or not."""
     if par and rolling:
-        _touching_p(pos, radius, row, col, hist, pcontact)
-        ncon = _compact(pcontact, col.shape[0], cidx)
-        _pair_forces_pr(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
-                        buf)
-        _particle_forces_pr(pos, vel, angvel, force, torque, active, radius, inv_mass,
-                            inv_inertia, tmpl, buf, verts, faces, face_wall,
-                            face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-                            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
-                            ncontact)
+        _forces_pr(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
+                   tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
+                   face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
+                   cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+                   ncontact)
     elif par:
-        _touching_p(pos, radius, row, col, hist, pcontact)
-        ncon = _compact(pcontact, col.shape[0], cidx)
-        _pair_forces_p(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
-                        buf)
-        _particle_forces_p(pos, vel, angvel, force, torque, active, radius, inv_mass,
-                           inv_inertia, tmpl, buf, verts, faces, face_wall,
-                           face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-                           cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
-                           ncontact)
+        _forces_p(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl,
+                  cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall,
+                  face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
+                  cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact)
     elif rolling:
-        _touching_s(pos, radius, row, col, hist, pcontact)
-        ncon = _compact(pcontact, col.shape[0], cidx)
-        _pair_forces_sr(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
-                        buf)
-        _particle_forces_sr(pos, vel, angvel, force, torque, active, radius, inv_mass,
-                            inv_inertia, tmpl, buf, verts, faces, face_wall,
-                            face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-                            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
-                            ncontact)
+        _forces_sr(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
+                   tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
+                   face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
+                   cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+                   ncontact)
     else:
-        _touching_s(pos, radius, row, col, hist, pcontact)
-        ncon = _compact(pcontact, col.shape[0], cidx)
-        _pair_forces_s(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon,
-                        buf)
-        _particle_forces_s(pos, vel, angvel, force, torque, active, radius, inv_mass,
-                           inv_inertia, tmpl, buf, verts, faces, face_wall,
-                           face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-                           cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
-                           ncontact)
+        _forces_s(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl,
+                  cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall,
+                  face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
+                  cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact)
 
 
 @nb.njit(**JIT)

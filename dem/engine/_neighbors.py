@@ -55,49 +55,20 @@ def bin_particles(pos, active, lo, cs, dims):
 
 
 @nb.njit(**PJIT)
-def _count_pairs(pos, radius, cell_of, cstart, citems, dims, skin, out_count):
-    n = pos.shape[0]
-    for i in nb.prange(n):
-        c = cell_of[i]
-        cnt = 0
-        if c >= 0:
-            cx = c % dims[0]
-            cy = (c // dims[0]) % dims[1]
-            cz = c // (dims[0] * dims[1])
-            for dz in range(-1, 2):
-                z = cz + dz
-                if z < 0 or z >= dims[2]:
-                    continue
-                for dy in range(-1, 2):
-                    y = cy + dy
-                    if y < 0 or y >= dims[1]:
-                        continue
-                    for dx in range(-1, 2):
-                        x = cx + dx
-                        if x < 0 or x >= dims[0]:
-                            continue
-                        cc = (z * dims[1] + y) * dims[0] + x
-                        for s in range(cstart[cc], cstart[cc + 1]):
-                            j = citems[s]
-                            if j <= i:
-                                continue
-                            rx = pos[j, 0] - pos[i, 0]
-                            ry = pos[j, 1] - pos[i, 1]
-                            rz = pos[j, 2] - pos[i, 2]
-                            cut = radius[i] + radius[j] + skin
-                            if rx * rx + ry * ry + rz * rz < cut * cut:
-                                cnt += 1
-        out_count[i] = cnt
+def _scan_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, pj, fill):
+    """Pairs (i, j > i) closer than r_i + r_j + skin, from the 27 cells around i.
 
-
-@nb.njit(**PJIT)
-def _fill_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, pj):
+    With ``fill`` False, ``row[i + 1]`` receives the count of row i; with ``fill``
+    True, row i is written into ``pj[row[i]:]`` and sorted by j.
+    """
     n = pos.shape[0]
     for i in nb.prange(n):
         c = cell_of[i]
         if c < 0:
+            if not fill:
+                row[i + 1] = 0
             continue
-        k = row[i]
+        k = row[i] if fill else 0
         cx = c % dims[0]
         cy = (c // dims[0]) % dims[1]
         cz = c // (dims[0] * dims[1])
@@ -123,8 +94,12 @@ def _fill_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, pj):
                         rz = pos[j, 2] - pos[i, 2]
                         cut = radius[i] + radius[j] + skin
                         if rx * rx + ry * ry + rz * rz < cut * cut:
-                            pj[k] = j
+                            if fill:
+                                pj[k] = j
                             k += 1
+        if not fill:
+            row[i + 1] = k
+            continue
         # sort the row by j so that history lookups can bisect
         a = row[i]
         b = k
@@ -171,25 +146,18 @@ def _carry_history(row_new, col_new, row_old, col_old, hist_old, hist_new):
 
 
 @nb.njit(**JIT)
-def _exclusive_scan(count):
-    n = count.shape[0]
-    row = np.zeros(n + 1, np.int64)
-    for i in range(n):
-        row[i + 1] = row[i] + count[i]
-    return row
-
-
-@nb.njit(**JIT)
 def build_pairs(pos, radius, active, lo, cs, dims, skin, row_old, col_old, hist_old):
     """Half neighbour list (CSR) and the carried-over history."""
     n = pos.shape[0]
     cell_of, cstart, citems = bin_particles(pos, active, lo, cs, dims)
-    count = np.zeros(n, np.int64)
-    _count_pairs(pos, radius, cell_of, cstart, citems, dims, skin, count)
-    row = _exclusive_scan(count)
+    row = np.zeros(n + 1, np.int64)
+    col = np.empty(0, np.int64)
+    _scan_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, col, False)
+    for i in range(n):
+        row[i + 1] += row[i]
     npair = row[n]
     col = np.empty(npair, np.int64)
-    _fill_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, col)
+    _scan_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, col, True)
     hist = np.empty((npair, hist_old.shape[1]))
     _carry_history(row, col, row_old, col_old, hist_old, hist)
     return row, col, hist

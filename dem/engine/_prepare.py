@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem.scene import RunSpec, Scene
-from dem.timestep import critical_time_step, spring_stiffness
+from dem.timestep import _reduced, critical_time_step, spring_stiffness
 
 N_PLACEMENT_TRIES = 16
 
@@ -294,15 +294,6 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         info=np.zeros(6, np.int64),
     )
     return out
-
-
-def _reduced(a: float, b: float) -> float:
-    """a b / (a + b) with infinite members (non-rotating bodies) handled."""
-    if math.isinf(a):
-        return b
-    if math.isinf(b):
-        return a
-    return a * b / (a + b)
 
 
 def _row(scene: Scene, it, k_nl: float, m_eff: float, i_eff: float, r_eff: float) -> np.ndarray:
