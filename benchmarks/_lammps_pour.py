@@ -2,7 +2,7 @@
 
 Runs the pour scene of ``benchmarks/sphere_pour.py`` (monodisperse spheres settling under
 gravity in an open-topped box) in LAMMPS with its classic linear spring-dashpot model
-(``pair_style gran/hooke/history`` + ``fix wall/gran hooke/history``) and reports
+(``pair_style gran/hooke/history`` + ``fix wall/gran granular hooke``) and reports
 LAMMPS's own loop time as throughput in particle-steps per second.
 
 LAMMPS comes from the ``bench`` extra (``pip install -e '.[bench]'``, i.e. the PyPI wheel
@@ -11,7 +11,8 @@ MPICH runtime with ``mpiexec`` in the environment's ``bin/``). Each run is a sub
 ``mpiexec -n RANKS <site-packages>/lammps/lmp -in in.pour ...`` with one OpenMP thread per
 rank; the input script, the data file and the log are written to the caller's work folder.
 
-Contact model (LAMMPS docs, ``pair_style gran``; checked in ``pair_gran_hooke_history.cpp``)::
+Contact model for particle pairs (LAMMPS docs, ``pair_style gran``; checked in
+``pair_gran_hooke_history.cpp``)::
 
     F_n = k_n * delta - m_eff * gamma_n * v_n,      m_eff = m_i m_j / (m_i + m_j)
     F_t = -(k_t * Delta_s_t + m_eff * gamma_t * v_t), |F_t| <= mu |F_n|
@@ -25,6 +26,18 @@ zeta^2))``; inverting gives ``zeta = -ln(e) / sqrt(pi^2 + ln(e)^2)`` and
 same ``gamma_n``, so with identical parameters a particle-wall impact is more strongly damped
 than a particle-particle one (``zeta_wall = sqrt(2) zeta``); :func:`measure_restitution`
 measures both.
+
+Walls use ``fix wall/gran granular hooke kn gamma_n tangential linear_history kt 0 mu damping
+mass_velocity``, the same physics as ``hooke/history``. The classic ``wall/gran
+hooke/history`` of this build (22 Jul 2025, Update 4) applies far too little wall friction.
+Three checks show it:
+- A sphere given 0.5 m/s of slip on the floor should roll at 5/7 v0 after
+  2 v0 / (7 mu g) = 0.029 s. It only reaches rolling after about 0.065 s, and then oscillates.
+- On a floor tilted 30 degrees with mu = 0.1, v at 0.1 s should be 0.4055 m/s. It is 0.4518.
+- The pour settles 0.8 mm denser than ours at mu = 0.5.
+
+The ``granular`` wall matches the analytic answers and our engine to 4 digits. With it, the
+mean bed height agrees with ours within 0.1 mm at mu = 0, 0.2 and 0.5.
 
 Run this file to time the demo scene with 1 and 2 ranks::
 
@@ -444,7 +457,13 @@ def _pour_input(scene: _Scene, data_name: str, thermo_every: int) -> str:
         else normal_damping(scene.kn, scene.mass, scene.wall_restitution)
     )
     pair = _granular_args(scene.kn, scene.kt, gamma_pair, scene.friction)
-    wall = "hooke/history " + _granular_args(scene.kn, scene.kt, gamma_wall, scene.friction)
+    # The classic ``wall/gran hooke/history`` of this LAMMPS build applies far too little
+    # friction: a sphere sliding on it does not reach 5/7 v0, and a sphere on a tilted floor
+    # with mu = 0.1 slides at the wrong rate; the ``granular`` wall with the same physics
+    # (linear spring, mass-velocity damping, linear_history tangential spring, no tangential
+    # damping) matches the analytic answers and our engine to 4 digits.
+    wall = (f"granular hooke {scene.kn!r} {gamma_wall!r} tangential linear_history "
+            f"{scene.kt!r} 0.0 {scene.friction!r} damping mass_velocity")
     (xlo, xhi), (ylo, yhi), (zlo, _) = scene.walls
     skin = 0.3 * scene.diameter
     return f"""\
