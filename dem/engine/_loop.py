@@ -73,25 +73,24 @@ def _kick_drift(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_ine
 WITH_ROLLING = True  # compile-time switch, overridden per kernel variant
 
 
-def _touching(pos, radius, row, col, hist, pcontact):
-    """Pass 1 over the half list: flag the pairs that touch; forget the history of those
-    whose contact just ended. Returns nothing; ``pcontact[k]`` is 1 for touching pairs."""
-    for i in nb.prange(row.shape[0] - 1):
-        xi0, xi1, xi2 = pos[i, 0], pos[i, 1], pos[i, 2]
-        ri = radius[i]
-        for k in range(row[i], row[i + 1]):
-            j = col[k]
-            rx = pos[j, 0] - xi0
-            ry = pos[j, 1] - xi1
-            rz = pos[j, 2] - xi2
-            d2 = rx * rx + ry * ry + rz * rz
-            rsum = ri + radius[j]
-            touch = d2 < rsum * rsum and d2 > 0.0
-            if pcontact[k] != touch:
-                pcontact[k] = touch
-                if not touch:
-                    for h in range(hist.shape[1]):
-                        hist[k, h] = 0.0
+def _touching(pos, radius, row_i, col, hist, pcontact):
+    """Pass 1 over the half list, pair by pair (balanced across threads): flag the pairs
+    that touch (``pcontact[k]`` = 1) and forget the history of those whose contact just
+    ended."""
+    for k in nb.prange(col.shape[0]):
+        i = row_i[k]
+        j = col[k]
+        rx = pos[j, 0] - pos[i, 0]
+        ry = pos[j, 1] - pos[i, 1]
+        rz = pos[j, 2] - pos[i, 2]
+        d2 = rx * rx + ry * ry + rz * rz
+        rsum = radius[i] + radius[j]
+        touch = d2 < rsum * rsum and d2 > 0.0
+        if pcontact[k] != touch:
+            pcontact[k] = touch
+            if not touch:
+                for h in range(hist.shape[1]):
+                    hist[k, h] = 0.0
 
 
 def _pair_forces(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, clist,
@@ -352,7 +351,7 @@ def _forces_v(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_ine
               cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
     """Contact forces of one step (then the second half kick if ``kick``) with the kernels
     a variant names in its constants ``_TOUCH``, ``_PAIRS`` and ``_PARTICLES``."""
-    _TOUCH(pos, radius, row, col, hist, pcontact)
+    _TOUCH(pos, radius, row_i, col, hist, pcontact)
     ncon = _compact(pcontact, col.shape[0], cidx)
     _PAIRS(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon, buf)
     _PARTICLES(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl, buf,
