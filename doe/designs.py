@@ -30,7 +30,6 @@ __all__ = [
     "sweep",
 ]
 
-import itertools
 import math
 import re
 import string

@@ -14,8 +14,8 @@ import numba as nb
 import numpy as np
 
 from dem.engine._geometry import (EDGE_AB, EDGE_BC, EDGE_CA, FACE, VERTEX_A, VERTEX_B,
-                                  VERTEX_C, closest_point_triangle, quat_integrate)
-from dem.engine._jit import JIT, PJIT, variant
+                                  closest_point_triangle, quat_integrate)
+from dem.engine._jit import JIT, variant
 from dem.engine._laws import N_HISTORY, N_HISTORY_ROLLING, contact_force
 from dem.engine._neighbors import build_pairs, build_wall_candidates
 
@@ -343,6 +343,10 @@ _particle_forces_p = variant(_particle_forces, "_p", True, WITH_ROLLING=False)
 _particle_forces_s = variant(_particle_forces, "_s", False, WITH_ROLLING=False)
 _particle_forces_pr = variant(_particle_forces, "_pr", True, WITH_ROLLING=True)
 _particle_forces_sr = variant(_particle_forces, "_sr", False, WITH_ROLLING=True)
+
+
+# kernels of a force-step variant, set per variant (see dem.engine._jit.variant)
+_TOUCH = _PAIRS = _PARTICLES = None
 
 
 def _forces_v(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl, cp,

@@ -101,7 +101,6 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
 
     mat_names = [m.name for m in scene.materials]
     out.material_names = mat_names
-    sf = scene.softening_factor
 
     # ---- particles: initial blocks, then inlet-fed ones
     templates: list = []
