@@ -13,8 +13,8 @@ import math
 import numba as nb
 import numpy as np
 
-from dem.engine._geometry import (EDGE_AB, EDGE_BC, EDGE_CA, FACE, VERTEX_A, VERTEX_B,
-                                  closest_point_triangle, quat_integrate)
+from dem.engine._geometry import (EDGE_AB, FACE, VERTEX_A, closest_point_triangle,
+                                  quat_integrate)
 from dem.engine._jit import JIT, variant
 from dem.engine._laws import N_HISTORY, N_HISTORY_ROLLING, contact_force
 from dem.engine._neighbors import build_pairs, build_wall_candidates
@@ -225,24 +225,12 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
             elif reg == FACE:
                 cand_kind[u] = 0
                 cand_feat[u] = f
-            elif reg == EDGE_AB:
+            elif reg >= EDGE_AB:  # EDGE_AB, EDGE_BC, EDGE_CA: local edges 0, 1, 2
                 cand_kind[u] = 1
-                cand_feat[u] = face_edge[f, 0]
-            elif reg == EDGE_BC:
-                cand_kind[u] = 1
-                cand_feat[u] = face_edge[f, 1]
-            elif reg == EDGE_CA:
-                cand_kind[u] = 1
-                cand_feat[u] = face_edge[f, 2]
-            elif reg == VERTEX_A:
+                cand_feat[u] = face_edge[f, reg - EDGE_AB]
+            else:  # VERTEX_A, VERTEX_B, VERTEX_C: local vertices 0, 1, 2
                 cand_kind[u] = 2
-                cand_feat[u] = faces[f, 0]
-            elif reg == VERTEX_B:
-                cand_kind[u] = 2
-                cand_feat[u] = faces[f, 1]
-            else:
-                cand_kind[u] = 2
-                cand_feat[u] = faces[f, 2]
+                cand_feat[u] = faces[f, reg - VERTEX_A]
         for u in range(a0, a1):
             kind = cand_kind[u]
             keep = kind >= 0

@@ -54,6 +54,18 @@ def bin_particles(pos, active, lo, cs, dims):
     return cell_of, start, items
 
 
+@nb.njit(**JIT)
+def _sort_segment(vals, a, b):
+    """Sort vals[a:b] in place (insertion sort: the rows are short)."""
+    for u in range(a + 1, b):
+        v = vals[u]
+        w = u - 1
+        while w >= a and vals[w] > v:
+            vals[w + 1] = vals[w]
+            w -= 1
+        vals[w + 1] = v
+
+
 @nb.njit(**PJIT)
 def _scan_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, pj, fill):
     """Pairs (i, j > i) closer than r_i + r_j + skin, from the 27 cells around i.
@@ -100,16 +112,7 @@ def _scan_pairs(pos, radius, cell_of, cstart, citems, dims, skin, row, pj, fill)
         if not fill:
             row[i + 1] = k
             continue
-        # sort the row by j so that history lookups can bisect
-        a = row[i]
-        b = k
-        for u in range(a + 1, b):
-            v = pj[u]
-            w = u - 1
-            while w >= a and pj[w] > v:
-                pj[w + 1] = pj[w]
-                w -= 1
-            pj[w + 1] = v
+        _sort_segment(pj, row[i], k)  # so that history lookups can bisect
 
 
 @nb.njit(**JIT)
@@ -225,14 +228,7 @@ def _wall_candidates(pos, radius, active, verts, faces, lo, cs, dims, skin,
                         k += 1
                     cnt += 1
             if fill:
-                a = row[i]
-                for u in range(a + 1, k):
-                    v = col[u]
-                    w = u - 1
-                    while w >= a and col[w] > v:
-                        col[w + 1] = col[w]
-                        w -= 1
-                    col[w + 1] = v
+                _sort_segment(col, row[i], k)
         if not fill:
             row[i + 1] = cnt
 
