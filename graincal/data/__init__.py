@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from importlib.resources import files
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 import pandas as pd
@@ -21,12 +21,17 @@ import xarray as xr
 
 import doe
 
+if TYPE_CHECKING:  # pragma: no cover
+    from particles.materials import MaterialProperties
+
 __all__ = [
     "CONTACT_PARAMETERS",
     "RESPONSES",
     "TABLES",
     "contact_factor",
+    "PARTICLE_DENSITY_SAMPLE2",
     "load_table",
+    "maize_sample",
     "paper_rsm_design",
     "paper_screening_design",
 ]
@@ -274,3 +279,56 @@ def paper_rsm_design() -> xr.Dataset:
     ds.attrs.update({"source": "table8_rsm.csv", "static_friction_pp": 0.31,
                      "static_friction_pw": 0.40})
     return ds
+
+
+#: Particle density of the sample-2 kernels [kg m-3]: the drop-test inlet of
+#: the paper (0.005 kg/s for 23 s, 300 kernels) gives 0.383 g per kernel, over
+#: the scanned mean volume 293.52 mm^3 (see README.md in this folder).
+PARTICLE_DENSITY_SAMPLE2: float = 0.005 * 23.0 / 300.0 / 293.52e-9
+
+
+def maize_sample(sample: int, density: str = "particle",
+                 youngs_modulus: str = "table3") -> MaterialProperties:
+    """Material properties of one of the paper's maize samples (Table 3).
+
+    Parameters
+    ----------
+    sample : {1, 2, 3}
+        Sample number (moisture 10.9, 13.9, 17.2% w.b.).
+    density : {"particle", "bulk"}
+        ``"particle"`` (default): the kernel's own density, 1306 kg/m^3 for
+        every sample (:data:`PARTICLE_DENSITY_SAMPLE2`; moisture's effect on
+        it is not known from the paper). ``"bulk"``: Table 3's bulk (packed)
+        density of the sample, the value the paper typed into Rocky's
+        density field.
+    youngs_modulus : {"table3", "eq2"}
+        ``"table3"`` (default): Table 3's value; ``"eq2"``: Eq. 2 at the
+        table's rounded moisture content with Z = 1 (within 0.5% of Table 3).
+
+    Returns
+    -------
+    particles.MaterialProperties
+        Named ``"maize"``; Poisson's ratio 0.40 (Table 3).
+    """
+    from particles.materials import MaterialProperties, youngs_modulus_from_moisture  # noqa: F811
+
+    where = "maize_sample"
+    ds = load_table("samples")
+    samples = [int(s) for s in ds["sample"].values]
+    if isinstance(sample, bool) or sample not in samples:
+        raise ValueError(f"The 'sample' parameter of {where} must be one of {samples}. "
+                         f"Got {sample!r} instead.")
+    if density not in ("particle", "bulk"):
+        raise ValueError(f"The 'density' parameter of {where} must be one of "
+                         f"['particle', 'bulk']. Got {density!r} instead.")
+    if youngs_modulus not in ("table3", "eq2"):
+        raise ValueError(f"The 'youngs_modulus' parameter of {where} must be one of "
+                         f"['table3', 'eq2']. Got {youngs_modulus!r} instead.")
+    row = ds.sel(sample=sample)
+    if youngs_modulus == "table3":
+        e = float(row["youngs_modulus"]) * 1e6
+    else:
+        e = youngs_modulus_from_moisture(float(row["moisture_content"]), z=1.0)
+    rho = PARTICLE_DENSITY_SAMPLE2 if density == "particle" else float(row["bulk_density"])
+    return MaterialProperties(density=rho, youngs_modulus=e,
+                              poisson_ratio=float(row["poisson_ratio"]), name="maize")
