@@ -1,4 +1,5 @@
-"""DEM backends, the backend-neutral scene and (later) the virtual test rigs.
+"""DEM backends, the backend-neutral scene (spheres and convex polyhedra) and (later) the
+virtual test rigs.
 
 Build a :class:`Scene` (materials, particles or inlets, triangle-mesh walls,
 one :class:`Interaction` per material pair), say how to run it with a
@@ -13,6 +14,7 @@ from dem.backends import (Backend, SimulationError, available_backends, get_back
 from dem.laws import (ContactLaw, ContactLaws, LawParameter, available_laws, get_law,
                       register_law)
 from dem.output import SCHEMA_VERSION, load_run, save_run
+from dem.polyhedron import Polyhedron
 from dem.scene import (Inlet, Interaction, Material, Output, Particles, ParticleTemplate,
                        RunSpec, Scene, Sphere, Translation, Wall)
 from dem.timestep import TimeStepInfo, critical_time_step
@@ -23,7 +25,8 @@ __all__ = [
     "Backend", "SimulationError", "available_backends", "get_backend", "register_backend",
     "run", "ContactLaw", "ContactLaws", "LawParameter", "available_laws", "get_law",
     "register_law", "SCHEMA_VERSION", "load_run", "save_run", "Inlet", "Interaction",
-    "Material", "Output", "Particles", "ParticleTemplate", "RunSpec", "Scene", "Sphere",
+    "Material", "Output", "Particles", "ParticleTemplate", "Polyhedron", "RunSpec", "Scene",
+    "Sphere",
     "Translation", "Wall", "TimeStepInfo", "critical_time_step", "box_walls", "plane_wall",
     "write_vtk",
 ]

@@ -721,7 +721,7 @@ def test_sphere_bouncing_in_a_box_stays_inside():
 
 def test_numba_backend_refuses_a_shape_it_does_not_simulate():
     class Cube(dem.ParticleTemplate):
-        kind = "polyhedron"
+        kind = "superquadric"
         material = "grain"
         volume = 1e-6
         bounding_radius = 0.001
@@ -733,5 +733,5 @@ def test_numba_backend_refuses_a_shape_it_does_not_simulate():
     s = dem.Scene(materials=[dem.Material("grain", 1200.0, 1e6)],
                   interactions=[dem.Interaction("grain", "grain", 0.5, 0.5, 0.5)],
                   particles=[dem.Particles(cube, [[0.0, 0.0, 0.0]])])
-    with pytest.raises(ValueError, match="polyhedron"):
+    with pytest.raises(ValueError, match="superquadric"):
         dem.run(s, dem.RunSpec(duration=1e-3, threads=1))

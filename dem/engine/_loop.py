@@ -18,6 +18,12 @@ from dem.engine._geometry import (EDGE_AB, FACE, VERTEX_A, closest_point_triangl
 from dem.engine._jit import JIT, variant
 from dem.engine._laws import N_HISTORY, N_HISTORY_ROLLING, contact_force
 from dem.engine._neighbors import build_pairs, build_wall_candidates
+from dem.engine._polyforces import (N_WARM, _pair_forces_poly_p, _pair_forces_poly_pr,
+                                    _pair_forces_poly_s, _pair_forces_poly_sr,
+                                    _particle_forces_poly_p, _particle_forces_poly_pr,
+                                    _particle_forces_poly_s, _particle_forces_poly_sr,
+                                    angular_kick, rot_from_quat)
+from dem.engine._convex import WS_SIZE
 
 STATUS_OK, STATUS_NAN, STATUS_SPEED, STATUS_ENERGY = 0, 1, 2, 3
 
@@ -28,14 +34,19 @@ F_DT, F_GX, F_GY, F_GZ, F_LOX, F_LOY, F_LOZ, F_HIX, F_HIY, F_HIZ, F_CS, F_SKIN, 
 (I_NSTEPS, I_DX, I_DY, I_DZ, I_NLAW, I_TLAW, I_RLAW, I_CHECK, I_RECORD, I_MOVING, I_PARALLEL,
  I_NTHREADS, I_ORIENT) = range(13)
 # info slots (returned)
-O_STATUS, O_STEP, O_PARTICLE, O_REBUILDS, O_FRAMES, O_INSERTED = range(6)
+O_STATUS, O_STEP, O_PARTICLE, O_REBUILDS, O_FRAMES, O_INSERTED, O_DEEP_PAIR, O_DEEP_WALL = \
+    range(8)
+
+POLY = False  # compile-time switch: convex polyhedra (the run_loop_poly variant)
 
 
 def _kick_drift(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
-                pos_build, g, dt, lo, hi, orient, tstat):
+                pos_build, g, dt, lo, hi, orient, tstat, rot):
     """First half kick and drift; per thread, the largest squared displacement since the
     last list build (``tstat[thread, 0]``) and the number of particles now outside the
-    domain (``tstat[thread, 1]``). Orientations are integrated only if ``orient``."""
+    domain (``tstat[thread, 1]``). Orientations are integrated only if ``orient``; with
+    polyhedra (``POLY``) the angular kick solves Euler's equations in the body frame and
+    the rotation matrices ``rot`` follow the orientations."""
     hdt = 0.5 * dt
     n = pos.shape[0]
     nchunk = 4 * tstat.shape[0]
@@ -51,12 +62,18 @@ def _kick_drift(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_ine
             for a in range(3):
                 vel[i, a] += (force[i, a] * im + g[a]) * hdt
                 pos[i, a] += vel[i, a] * dt
-            ii = inv_inertia[i]
-            if ii > 0.0:
-                for a in range(3):
-                    angvel[i, a] += torque[i, a] * ii * hdt
-                if orient:
-                    quat_integrate(quat, i, angvel[i, 0], angvel[i, 1], angvel[i, 2], dt)
+            if POLY:
+                angular_kick(angvel, torque[i, 0], torque[i, 1], torque[i, 2], inv_inertia, rot,
+                             i, hdt)
+                quat_integrate(quat, i, angvel[i, 0], angvel[i, 1], angvel[i, 2], dt)
+                rot_from_quat(quat, i, rot)
+            else:
+                ii = inv_inertia[i, 0]
+                if ii > 0.0:
+                    for a in range(3):
+                        angvel[i, a] += torque[i, a] * ii * hdt
+                    if orient:
+                        quat_integrate(quat, i, angvel[i, 0], angvel[i, 1], angvel[i, 2], dt)
             dx = pos[i, 0] - pos_build[i, 0]
             dy = pos[i, 1] - pos_build[i, 1]
             dz = pos[i, 2] - pos_build[i, 2]
@@ -94,7 +111,7 @@ def _touching(pos, radius, row_i, col, hist, pcontact):
 
 
 def _pair_forces(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, clist,
-                 ncon, buf):
+                 ncon, buf, pcontact, poly):
     """Particle-particle contacts over the flat list ``clist[:ncon]`` of touching pairs.
 
     Each thread adds the force and torque of a pair to both bodies in its own
@@ -165,7 +182,7 @@ def _edge_shared(face_edge, f, e):
 def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
                      tmpl, buf, verts, faces, face_wall,
                      face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
-                     cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
+                     cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact, poly):
     hdt = 0.5 * dt
     for i in nb.prange(pos.shape[0]):
         if active[i] != 1:
@@ -310,7 +327,7 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
             vel[i, 0] += (fx * im + g[0]) * hdt
             vel[i, 1] += (fy * im + g[1]) * hdt
             vel[i, 2] += (fz * im + g[2]) * hdt
-            ii = inv_inertia[i]
+            ii = inv_inertia[i, 0]
             if ii > 0.0:
                 angvel[i, 0] += tx * ii * hdt
                 angvel[i, 1] += ty * ii * hdt
@@ -340,16 +357,17 @@ _TOUCH = _PAIRS = _PARTICLES = None
 def _forces_v(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl, cp,
               row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall, face_edge,
               edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind, cand_feat,
-              cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
+              cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact, poly):
     """Contact forces of one step (then the second half kick if ``kick``) with the kernels
     a variant names in its constants ``_TOUCH``, ``_PAIRS`` and ``_PARTICLES``."""
     _TOUCH(pos, radius, row_i, col, hist, pcontact)
     ncon = _compact(pcontact, col.shape[0], cidx)
-    _PAIRS(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon, buf)
+    _PAIRS(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt, cidx, ncon, buf,
+           pcontact, poly)
     _PARTICLES(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl, buf,
                verts, faces, face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow,
                wcol, whist, cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
-               ncontact)
+               ncontact, poly)
 
 
 _forces_p = variant(_forces_v, "_p", False, _TOUCH=_touching_p, _PAIRS=_pair_forces_p,
@@ -362,34 +380,51 @@ _forces_sr = variant(_forces_v, "_sr", False, _TOUCH=_touching_s, _PAIRS=_pair_f
                      _PARTICLES=_particle_forces_sr)
 
 
-@nb.njit(**JIT)
+_forces_pp = variant(_forces_v, "_pp", False, _TOUCH=_touching_p, _PAIRS=_pair_forces_poly_p,
+                     _PARTICLES=_particle_forces_poly_p)
+_forces_ppr = variant(_forces_v, "_ppr", False, _TOUCH=_touching_p,
+                      _PAIRS=_pair_forces_poly_pr, _PARTICLES=_particle_forces_poly_pr)
+_forces_ps = variant(_forces_v, "_ps", False, _TOUCH=_touching_s, _PAIRS=_pair_forces_poly_s,
+                     _PARTICLES=_particle_forces_poly_s)
+_forces_psr = variant(_forces_v, "_psr", False, _TOUCH=_touching_s,
+                      _PAIRS=_pair_forces_poly_sr, _PARTICLES=_particle_forces_poly_sr)
+
+# the four force-step variants _forces dispatches among (the polyhedral loop overrides them)
+_F_PR, _F_P, _F_SR, _F_S = _forces_pr, _forces_p, _forces_sr, _forces_s
+
+
 def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
             inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
             face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact):
+            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact, poly):
     """Contact forces of one step, by variant: threads or not, rolling resistance or not."""
     if par and rolling:
-        _forces_pr(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
-                   tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
-                   face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-                   cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
-                   ncontact)
+        _F_PR(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
+              tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
+              face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
+              cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+              ncontact, poly)
     elif par:
-        _forces_p(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl,
-                  cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall,
-                  face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
-                  cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact)
+        _F_P(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl,
+             cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall,
+             face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
+             cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact, poly)
     elif rolling:
-        _forces_sr(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
-                   tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
-                   face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-                   cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
-                   ncontact)
+        _F_SR(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia,
+              tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
+              face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
+              cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick,
+              ncontact, poly)
     else:
-        _forces_s(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl,
-                  cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall,
-                  face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
-                  cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact)
+        _F_S(pos, vel, angvel, force, torque, active, radius, inv_mass, inv_inertia, tmpl,
+             cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces, face_wall,
+             face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist, cand_kind,
+             cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, kick, ncontact, poly)
+
+
+_forces_sph = variant(_forces, "_sph", False)
+_forces_poly = variant(_forces, "_poly", False, _F_PR=_forces_ppr, _F_P=_forces_pp,
+                       _F_SR=_forces_psr, _F_S=_forces_ps)
 
 
 @nb.njit(**JIT)
@@ -437,14 +472,22 @@ def _add_pair_counts(row, col, pcontact, ncontact):
 
 
 @nb.njit(**JIT)
-def _energy(vel, angvel, active, mass, inv_inertia):
+def _energy(vel, angvel, active, mass, inv_inertia, rot):
+    """Kinetic energy [J]; with rotation matrices (polyhedra) the rotational part is
+    summed over the principal axes of each body."""
     ke = 0.0
+    body = rot.shape[0] == vel.shape[0]
     for i in range(vel.shape[0]):
         if active[i] == 1:
             ke += 0.5 * mass[i] * (vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
-            if inv_inertia[i] > 0.0:
-                ke += 0.5 / inv_inertia[i] * (angvel[i, 0] ** 2 + angvel[i, 1] ** 2
-                                              + angvel[i, 2] ** 2)
+            wx, wy, wz = angvel[i, 0], angvel[i, 1], angvel[i, 2]
+            if body:
+                for a in range(3):
+                    if inv_inertia[i, a] > 0.0:
+                        wb = rot[i, a] * wx + rot[i, 3 + a] * wy + rot[i, 6 + a] * wz
+                        ke += 0.5 * wb * wb / inv_inertia[i, a]
+            elif inv_inertia[i, 0] > 0.0:
+                ke += 0.5 / inv_inertia[i, 0] * (wx * wx + wy * wy + wz * wz)
     return ke
 
 
@@ -454,9 +497,9 @@ def _potential(pos, i, mass, g, gref):
 
 
 @nb.njit(**JIT)
-def _record(fr, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, wcol, cand_f,
-            face_wall, wall_disp, rec_time, rec_pos, rec_vel, rec_w, rec_q, rec_cc, rec_ke,
-            rec_nact, rec_wf, rec_wd):
+def _record(fr, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, rot, wcol,
+            cand_f, face_wall, wall_disp, rec_time, rec_pos, rec_vel, rec_w, rec_q, rec_cc,
+            rec_ke, rec_nact, rec_wf, rec_wd):
     rec_time[fr] = t
     nact = 0
     for i in range(pos.shape[0]):
@@ -478,7 +521,7 @@ def _record(fr, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, 
                 rec_q[fr, i, a] = np.nan
             rec_cc[fr, i] = -1
     rec_nact[fr] = nact
-    rec_ke[fr] = _energy(vel, angvel, active, mass, inv_inertia)
+    rec_ke[fr] = _energy(vel, angvel, active, mass, inv_inertia, rot)
     for w in range(rec_wf.shape[1]):
         for a in range(3):
             rec_wf[fr, w, a] = 0.0
@@ -489,15 +532,23 @@ def _record(fr, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, 
             rec_wf[fr, w, a] -= cand_f[u, a]
 
 
-@nb.njit(**JIT)
+_KD_P, _KD_S = _kick_drift_p, _kick_drift_s
+_FORCES = _forces_sph
+
+
 def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at,
              radius, mass, inv_mass, inv_inertia, tmpl, cp, cpw,
+             shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, face_plane,
              verts0, vert_wall, faces, face_wall, face_edge, edge_vert, face_geom,
              wall_vel, wall_t0, wall_t1,
              ins_particle, ins_time, ins_pos, ins_vel, ins_quat,
              rec_time, rec_pos, rec_vel, rec_w, rec_q, rec_cc, rec_ke, rec_nact, rec_wf,
              rec_wd, info):
-    """Advance the scene ``ipar[I_NSTEPS]`` steps; see the module docstring."""
+    """Advance the scene ``ipar[I_NSTEPS]`` steps; see the module docstring.
+
+    ``inv_inertia[i]`` holds the inverse principal moments (body axes); the shape
+    arrays ``shp_*`` and ``face_plane`` are used by the polyhedral variant only
+    (see :mod:`dem.engine._polyforces`)."""
     n = pos.shape[0]
     nw = wall_vel.shape[0]
     dt = fpar[F_DT]
@@ -536,8 +587,20 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
             for a in range(3):
                 wall_vel_now[w, a] = wall_vel[w, a]
 
+    rot = np.zeros((n if POLY else 0, 9))
+    for i in range(rot.shape[0]):
+        rot_from_quat(quat, i, rot)
+    ident = np.zeros((1, 9))
+    ident[0, 0] = ident[0, 4] = ident[0, 8] = 1.0
+    npts = 4
+    for t in range(shp_i.shape[0]):
+        npts = max(npts, shp_i[t, 1] + shp_i[t, 3] + 4)
+    poly = (shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot,
+            np.zeros((nthreads, WS_SIZE)), np.zeros((nthreads, 7, npts if POLY else 1, 2)),
+            np.zeros((nthreads, 3, 3)), ident, face_plane, np.zeros((nthreads, 2), np.int64))
+
     # energy budget: kinetic + potential (>= 0 inside the domain) of what is present
-    budget = _energy(vel, angvel, active, mass, inv_inertia)
+    budget = _energy(vel, angvel, active, mass, inv_inertia, rot)
     for i in range(n):
         if active[i] == 1:
             budget += _potential(pos, i, mass, g, gref) + mass[i] * wall_e_per_mass
@@ -545,7 +608,8 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     glo, cs, dims = _grid(pos, active, cs0, max_cells)
     empty_row = np.zeros(1, np.int64)
     empty_col = np.empty(0, np.int64)
-    empty_hist = np.empty((0, N_HISTORY_ROLLING if rlaw == 2 else N_HISTORY))
+    empty_hist = np.empty((0, (N_HISTORY_ROLLING if rlaw == 2 else N_HISTORY)
+                           + (N_WARM if POLY else 0)))
     row, col, hist = build_pairs(pos, radius, active, glo, cs, dims, skin, empty_row,
                                  empty_col, empty_hist)
     wrow, wcol, whist = build_wall_candidates(pos, radius, active, verts, faces, glo, cs, dims,
@@ -558,16 +622,16 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     buf = np.zeros((nthreads, n, 6))
     cand_kind = np.zeros(wcol.shape[0], np.int64)
     cand_feat = np.zeros(wcol.shape[0], np.int64)
-    cand_q = np.zeros((wcol.shape[0], 3))
+    cand_q = np.zeros((wcol.shape[0], 7))
     cand_f = np.zeros((wcol.shape[0], 3))
 
-    _forces(False, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
+    _FORCES(False, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
             inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
             face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, False, ncontact)
+            cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, False, ncontact, poly)
     frame = 0
     _add_pair_counts(row, col, pcontact, ncontact)
-    _record(frame, 0.0, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, wcol,
+    _record(frame, 0.0, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, rot, wcol,
             cand_f, face_wall, wall_disp, rec_time, rec_pos, rec_vel, rec_w, rec_q, rec_cc,
             rec_ke, rec_nact, rec_wf, rec_wd)
     frame = 1
@@ -580,11 +644,11 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
         t = step * dt
         tstat[:, :2] = 0.0
         if par:
-            _kick_drift_p(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
-                          pos_build, g, dt, lo, hi, orient, tstat)
+            _KD_P(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
+                  pos_build, g, dt, lo, hi, orient, tstat, rot)
         else:
-            _kick_drift_s(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
-                          pos_build, g, dt, lo, hi, orient, tstat)
+            _KD_S(pos, vel, angvel, quat, force, torque, active, inv_mass, inv_inertia,
+                  pos_build, g, dt, lo, hi, orient, tstat, rot)
         dmax2 = 0.0
         nout = 0.0
         for r in range(tstat.shape[0]):
@@ -646,6 +710,8 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
                         torque[p, a] = 0.0
                     for a in range(4):
                         quat[p, a] = ins_quat[next_ins, a]
+                    if POLY:
+                        rot_from_quat(quat, p, rot)
                     active[p] = 1
                     inserted_at[p] = t
                     budget += 0.5 * mass[p] * (vel[p, 0] ** 2 + vel[p, 1] ** 2 + vel[p, 2] ** 2)
@@ -684,12 +750,12 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
             if cand_kind.shape[0] != wcol.shape[0]:
                 cand_kind = np.zeros(wcol.shape[0], np.int64)
                 cand_feat = np.zeros(wcol.shape[0], np.int64)
-                cand_q = np.zeros((wcol.shape[0], 3))
+                cand_q = np.zeros((wcol.shape[0], 7))
                 cand_f = np.zeros((wcol.shape[0], 3))
-        _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
+        _FORCES(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_mass,
                 inv_inertia, tmpl, cp, row, row_i, col, hist, pcontact, cidx, buf, verts, faces,
                 face_wall, face_edge, edge_vert, face_geom, wall_vel_now, wrow, wcol, whist,
-                cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, True, ncontact)
+                cand_kind, cand_feat, cand_q, cand_f, cpw, nlaw, rlaw, g, dt, True, ncontact, poly)
         if step % check_every == 0 or step == nsteps:
             vmax2 = 0.0
             for i in range(n):
@@ -707,7 +773,7 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
             if status == STATUS_OK and not (math.sqrt(vmax2) <= max_speed):
                 status = STATUS_SPEED
             if status == STATUS_OK:
-                ke = _energy(vel, angvel, active, mass, inv_inertia)
+                ke = _energy(vel, angvel, active, mass, inv_inertia, rot)
                 if ke != ke:
                     status = STATUS_NAN
                 elif ke > 1.5 * budget + 1e-12:
@@ -717,7 +783,7 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
             bad = -1
         if (step % record_every == 0 or step == nsteps) and frame < rec_time.shape[0]:
             _add_pair_counts(row, col, pcontact, ncontact)
-            _record(frame, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia,
+            _record(frame, t, pos, vel, angvel, quat, active, ncontact, mass, inv_inertia, rot,
                     wcol, cand_f, face_wall, wall_disp, rec_time, rec_pos, rec_vel, rec_w,
                     rec_q, rec_cc, rec_ke, rec_nact, rec_wf, rec_wd)
             frame += 1
@@ -727,4 +793,15 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     info[O_REBUILDS] = rebuilds
     info[O_FRAMES] = frame
     info[O_INSERTED] = next_ins
+    dstat = poly[13]
+    for r in range(dstat.shape[0]):
+        info[O_DEEP_PAIR] += dstat[r, 0]
+        info[O_DEEP_WALL] += dstat[r, 1]
     return status
+
+
+_kick_drift_pp = variant(_kick_drift, "_pp", True, POLY=True)
+_kick_drift_ps = variant(_kick_drift, "_ps", False, POLY=True)
+run_loop_poly = variant(run_loop, "_poly", False, POLY=True, _FORCES=_forces_poly,
+                        _KD_P=_kick_drift_pp, _KD_S=_kick_drift_ps)
+run_loop = variant(run_loop, "_sph", False)

@@ -51,6 +51,7 @@ class Prepared:
     max_speed: float = 0.0
     parallel: bool = False
     material_of: list = field(default_factory=list)
+    polyhedral: bool = False
 
 
 def _domain(scene: Scene, rmax: float) -> tuple[np.ndarray, np.ndarray]:
@@ -172,9 +173,10 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
     radius = np.array([templates[t].bounding_radius for t in template_of], float)
     dens = np.array([scene.material(templates[t].material).density for t in template_of])
     mass = np.array([templates[t].volume for t in template_of]) * dens
-    inertia = np.array([templates[t].principal_inertia_per_density().min()
-                        for t in template_of]) * dens
-    inv_inertia = np.where(np.isfinite(inertia), 1.0 / inertia, 0.0)
+    inertia = np.array([templates[t].principal_inertia_per_density()
+                        for t in template_of]).reshape(n, 3) * dens[:, None]
+    with np.errstate(divide="ignore"):
+        inv_inertia = np.where(np.isfinite(inertia), 1.0 / inertia, 0.0)
     out.material_of = [templates[t].material for t in template_of]
 
     # ---- walls
@@ -225,6 +227,9 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         face_edge = np.zeros((0, 3), np.int64)
         face_geom = np.zeros((0, 13))
     out.wall_names = [w.name for w in scene.walls]
+    face_plane = coplanar_groups(verts, faces, face_wall, face_geom)
+    shapes = shape_tables(templates)
+    out.polyhedral = any(t.kind != "sphere" for t in templates)
     cp, cpw = contact_tables(scene, templates)
 
     # ---- domain, grid, limits
@@ -290,7 +295,7 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         rec_q=np.full((nf, n, 4), np.nan), rec_cc=np.full((nf, n), -1, np.int64),
         rec_ke=np.full(nf, np.nan), rec_nact=np.zeros(nf, np.int64),
         rec_wf=np.zeros((nf, nwall, 3)), rec_wd=np.zeros((nf, nwall, 3)),
-        info=np.zeros(6, np.int64),
+        info=np.zeros(8, np.int64), face_plane=face_plane, **shapes,
     )
     return out
 
@@ -345,3 +350,63 @@ def contact_tables(scene: Scene, templates: list) -> tuple[np.ndarray, np.ndarra
             it = scene.interaction(ti.material, w.material)
             cpw[i, w_i] = _row(scene, it, ki * kw / (ki + kw), mi, ii, ri)
     return cp, cpw
+
+
+def coplanar_groups(verts: np.ndarray, faces: np.ndarray, face_wall: np.ndarray,
+                    face_geom: np.ndarray, angle_tol: float = 1e-6,
+                    offset_tol: float = 1e-9) -> np.ndarray:
+    """Group id per wall face: faces of one wall on one plane (normal within ``angle_tol``
+    [rad], offset within ``offset_tol`` [m], either orientation) share an id. A polyhedron
+    touches such a group with one contact."""
+    groups = np.zeros(len(faces), np.int64)
+    seen: dict[tuple, int] = {}
+    for f in range(len(faces)):
+        nrm = face_geom[f, :3]
+        if nrm[np.argmax(np.abs(nrm))] < 0:  # canonical orientation: a flipped face joins
+            nrm = -nrm
+        off = float(nrm @ verts[faces[f, 0]])
+        key = (int(face_wall[f]), *np.round(nrm / angle_tol).astype(np.int64).tolist(),
+               int(round(off / offset_tol)))
+        groups[f] = seen.setdefault(key, len(seen))
+    return groups
+
+
+def shape_tables(templates: list) -> dict:
+    """Core shapes of the templates for the polyhedral kernels (see dem.engine._polyforces).
+
+    A sphere is a one-vertex core at its centre with its radius as rounding
+    radius; a polyhedron brings its eroded core (vertices, edges, face planes)
+    and its rounding radius. The vertex graph (CSR) serves hill-climbing support
+    queries.
+    """
+    vs, es, ps, rows, rr = [], [], [], [], []
+    nv = ne = npl = 0
+    for t in templates:
+        if t.kind == "sphere":
+            core = np.zeros((1, 3))
+            edges = np.zeros((0, 2), np.int64)
+            planes = np.zeros((0, 4))
+            r = t.radius
+        else:
+            core, edges, planes, r = (t.core_vertices, t.core_edges, t.core_planes,
+                                      t.rounding_radius)
+        rows.append([nv, len(core), ne, len(edges), npl, len(planes)])
+        vs.append(core)
+        es.append(edges + nv)
+        ps.append(planes)
+        rr.append(r)
+        nv += len(core)
+        ne += len(edges)
+        npl += len(planes)
+    shp_v = np.ascontiguousarray(np.vstack(vs), float)
+    shp_e = np.vstack(es).astype(np.int64).reshape(-1, 2)
+    nbr: list[list[int]] = [[] for _ in range(nv)]
+    for a, b in shp_e:
+        nbr[a].append(int(b))
+        nbr[b].append(int(a))
+    adjp = np.zeros(nv + 1, np.int64)
+    adjp[1:] = np.cumsum([len(x) for x in nbr])
+    adj = np.array([b for x in nbr for b in x], np.int64)
+    return dict(shp_i=np.array(rows, np.int64).reshape(-1, 6), shp_v=shp_v, shp_e=shp_e,
+                shp_p=np.ascontiguousarray(np.vstack(ps), float).reshape(-1, 4),
+                shp_adjp=adjp, shp_adj=adj, shp_r=np.array(rr, float))

@@ -22,7 +22,7 @@ _STATUS = {
 
 
 class NumbaBackend:
-    """Spheres (convex polyhedra to come) against triangle-mesh walls, in compiled Numba code.
+    """Spheres and convex polyhedra against triangle-mesh walls, in compiled Numba code.
 
     Velocity Verlet with half-step kicks, a cell grid with Verlet lists and a
     skin, per-contact history, quaternion orientation, ``prange`` over pairs
@@ -35,24 +35,25 @@ class NumbaBackend:
     laws = {family: set(keys) for family, keys in available_laws().items()}
 
     #: particle shapes this engine simulates
-    kinds = ("sphere",)
+    kinds = ("sphere", "polyhedron")
 
     def run(self, scene: Scene, spec: RunSpec) -> xr.Dataset:
         for t in [b.template for b in scene.particles] + [i.template for i in scene.inlets]:
             if t.kind not in self.kinds:
                 raise ValueError(
                     f"The numba backend simulates {list(self.kinds)} particles; the template "
-                    f"{t!r} is a {t.kind!r}. Convex polyhedra arrive with the particles layer."
+                    f"{t!r} is a {t.kind!r}."
                 )
         threads = set_threads(spec.threads)
         prep = prepare(scene, spec, threads)
         if not prep.parallel:
             threads = 1
-        from dem.engine._loop import run_loop  # imports (and loads cached) kernels
+        from dem.engine import _loop  # imports (and loads cached) kernels
 
         a = prep.arrays
+        loop = _loop.run_loop_poly if prep.polyhedral else _loop.run_loop
         t0 = _time.perf_counter()
-        status = int(run_loop(**a))
+        status = int(loop(**a))
         wall = _time.perf_counter() - t0
         info = a["info"]
         frames = int(info[4])
@@ -99,6 +100,11 @@ class NumbaBackend:
             "loop_wall_time": wall,
             "status": int(info[0]),
         }
+        if prep.polyhedral:
+            # particle-particle and particle-wall contact-steps whose cores intersected
+            # (overlap beyond twice the rounding radius: the face-normal fallback)
+            attrs["deep_pair_contact_steps"] = int(info[6])
+            attrs["deep_wall_contact_steps"] = int(info[7])
         return run_dataset(
             time=a["rec_time"][fr], position=a["rec_pos"][fr], velocity=a["rec_vel"][fr],
             angular_velocity=a["rec_w"][fr], orientation=a["rec_q"][fr],

@@ -1,0 +1,715 @@
+"""Contact of convex sphero-polyhedra: GJK distance of the cores, a face-normal fallback and
+the contact patch (internal).
+
+A particle is a *sphero-polyhedron*: a convex polyhedral core eroded from the
+particle's polyhedron by the rounding radius r, swept by a sphere of radius r
+(Pournin & Liebling 2005, doi:10.1063/1.1710604... see ``dem.scene.Polyhedron``).
+A sphere is the special case of a one-point core. For two bodies A and B:
+
+- **Distance**: the GJK algorithm (Gilbert, Johnson & Keerthi 1988,
+  doi:10.1109/56.2083; in the form of van den Bergen 1999,
+  doi:10.1080/10867651.1999.10487502) gives the distance ``d`` between the cores
+  and their closest points ``pA``, ``pB``; it starts from the separating
+  direction of the previous step (the warm start, kept in the contact history),
+  and stops early once its lower bound on ``d`` exceeds rA + rB.
+- **Normal and overlap**: ``n = (pB - pA) / d`` (from A to B) and
+  ``delta = rA + rB - d``: exact for sphero-polyhedra while the cores stay apart
+  (delta < rA + rB). If the cores intersect (a deeper overlap, rare), the normal
+  is the face normal of either core with the least penetration and
+  ``delta = rA + rB + penetration`` (the separating-axis test over face normals
+  only; edge-edge axes are left out, so the depth is an upper bound there).
+- **Contact point**: on the mid-plane of the overlap. If either body touches
+  with one vertex of its core (the usual case), it is the midpoint of the two
+  surface points ``pA + rA n`` and ``pB - rB n``. If both touch with an edge or
+  a face (within the overlap depth of their supporting planes), it is the
+  centroid of the *contact patch*: each body's cap (the part of its core within
+  ``delta`` of its supporting plane) is projected on the contact plane, the two
+  convex polygons are intersected, and the area centroid of the intersection is
+  lifted to the mid-plane (the manifold reduction of game physics, e.g.
+  Gregorius, GDC 2015). A box resting flat is then pushed through its face's
+  centre, and a tilt moves the point continuously toward the lower edge.
+
+All functions work on plain arrays: a body is ``(V, off, cnt, R, ri, ox, oy,
+oz)``, its core vertices ``V[off:off + cnt]`` in its body frame, the rotation
+``R[ri]`` (row-major world-from-body) and its position.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from dem.engine._jit import JIT
+
+NO_CONTACT, CONTACT, DEEP = 0, 1, 2
+GJK_MAX_ITERATIONS = 48
+# scratch layout of a thread's simplex buffer ws (length >= WS_SIZE)
+_WS_LAMBDA = 44  # barycentric weights of the 4 simplex points
+_WS_TMP = 48     # compaction buffer (4 x 11)
+WS_SIZE = 96
+
+
+@nb.njit(inline="always", **JIT)
+def support(V, off, cnt, adjp, adj, R, ri, ox, oy, oz, dx, dy, dz, start):
+    """World point of the body's core farthest along (dx, dy, dz), and its vertex index.
+
+    Brute force over the vertices for small cores or without a ``start``
+    vertex; otherwise hill climbing over the vertex graph from ``start`` (on a
+    convex polytope a vertex with no better neighbour is the global maximum).
+    """
+    bx = R[ri, 0] * dx + R[ri, 3] * dy + R[ri, 6] * dz
+    by = R[ri, 1] * dx + R[ri, 4] * dy + R[ri, 7] * dz
+    bz = R[ri, 2] * dx + R[ri, 5] * dy + R[ri, 8] * dz
+    if cnt <= 24 or start < off or start >= off + cnt:
+        k = off
+        best = V[off, 0] * bx + V[off, 1] * by + V[off, 2] * bz
+        for q in range(off + 1, off + cnt):
+            s = V[q, 0] * bx + V[q, 1] * by + V[q, 2] * bz
+            if s > best:
+                best = s
+                k = q
+    else:
+        k = start
+        best = V[k, 0] * bx + V[k, 1] * by + V[k, 2] * bz
+        moved = True
+        while moved:
+            moved = False
+            for e in range(adjp[k], adjp[k + 1]):
+                q = adj[e]
+                s = V[q, 0] * bx + V[q, 1] * by + V[q, 2] * bz
+                if s > best:
+                    best = s
+                    k = q
+                    moved = True
+    vx, vy, vz = V[k, 0], V[k, 1], V[k, 2]
+    return (R[ri, 0] * vx + R[ri, 1] * vy + R[ri, 2] * vz + ox,
+            R[ri, 3] * vx + R[ri, 4] * vy + R[ri, 5] * vz + oy,
+            R[ri, 6] * vx + R[ri, 7] * vy + R[ri, 8] * vz + oz, k)
+
+
+@nb.njit(inline="always", **JIT)
+def _tri_origin(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Barycentric weights of the point of triangle (a, b, c) closest to the origin.
+
+    Ericson, *Real-Time Collision Detection* (2005), 5.1.5, with p = 0.
+    """
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    d1 = -(abx * ax + aby * ay + abz * az)
+    d2 = -(acx * ax + acy * ay + acz * az)
+    if d1 <= 0.0 and d2 <= 0.0:
+        return 1.0, 0.0, 0.0
+    d3 = -(abx * bx + aby * by + abz * bz)
+    d4 = -(acx * bx + acy * by + acz * bz)
+    if d3 >= 0.0 and d4 <= d3:
+        return 0.0, 1.0, 0.0
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return 1.0 - v, v, 0.0
+    d5 = -(abx * cx + aby * cy + abz * cz)
+    d6 = -(acx * cx + acy * cy + acz * cz)
+    if d6 >= 0.0 and d5 <= d6:
+        return 0.0, 0.0, 1.0
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return 1.0 - w, 0.0, w
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return 0.0, 1.0 - w, w
+    den = va + vb + vc
+    if den <= 0.0:  # degenerate (collinear) triangle: its best edge decided above
+        return 1.0, 0.0, 0.0
+    v = vb / den
+    w = vc / den
+    return 1.0 - v - w, v, w
+
+
+@nb.njit(inline="always", **JIT)
+def _pt(ws, k, c):
+    return ws[11 * k + c]
+
+
+@nb.njit(**JIT)
+def _simplex_reduce(ws, m):
+    """Closest point to the origin of the simplex ws[0:m] and its smallest support set.
+
+    A simplex point k is ws[11k : 11k + 11] = (w, a, b, index a, index b) with
+    w = a - b. Keeps the points of the support set (in order), writes their
+    barycentric weights to ws[_WS_LAMBDA + k], and returns (vx, vy, vz, m').
+    m' = 4 means the origin is inside the tetrahedron (the cores intersect).
+    """
+    l0 = l1 = l2 = l3 = 0.0
+    if m == 1:
+        l0 = 1.0
+    elif m == 2:
+        ax, ay, az = _pt(ws, 0, 0), _pt(ws, 0, 1), _pt(ws, 0, 2)
+        ex, ey, ez = _pt(ws, 1, 0) - ax, _pt(ws, 1, 1) - ay, _pt(ws, 1, 2) - az
+        ee = ex * ex + ey * ey + ez * ez
+        t = -(ax * ex + ay * ey + az * ez) / ee if ee > 0.0 else 1.0
+        if t <= 0.0:
+            l0 = 1.0
+        elif t >= 1.0:
+            l1 = 1.0
+        else:
+            l0 = 1.0 - t
+            l1 = t
+    elif m == 3:
+        l0, l1, l2 = _tri_origin(_pt(ws, 0, 0), _pt(ws, 0, 1), _pt(ws, 0, 2),
+                                 _pt(ws, 1, 0), _pt(ws, 1, 1), _pt(ws, 1, 2),
+                                 _pt(ws, 2, 0), _pt(ws, 2, 1), _pt(ws, 2, 2))
+    else:
+        # the four faces, each with its opposite vertex
+        best = math.inf
+        found = False
+        flat = False
+        for rep in range(2):
+            for f in range(4):
+                if f == 0:
+                    p, q, r, o = 0, 1, 2, 3
+                elif f == 1:
+                    p, q, r, o = 0, 2, 3, 1
+                elif f == 2:
+                    p, q, r, o = 0, 3, 1, 2
+                else:
+                    p, q, r, o = 1, 3, 2, 0
+                px, py, pz = _pt(ws, p, 0), _pt(ws, p, 1), _pt(ws, p, 2)
+                ux, uy, uz = _pt(ws, q, 0) - px, _pt(ws, q, 1) - py, _pt(ws, q, 2) - pz
+                vx, vy, vz = _pt(ws, r, 0) - px, _pt(ws, r, 1) - py, _pt(ws, r, 2) - pz
+                nx = uy * vz - uz * vy
+                ny = uz * vx - ux * vz
+                nz = ux * vy - uy * vx
+                so = -(nx * px + ny * py + nz * pz)
+                sx = (nx * (_pt(ws, o, 0) - px) + ny * (_pt(ws, o, 1) - py)
+                      + nz * (_pt(ws, o, 2) - pz))
+                if rep == 0 and f == 0:
+                    scale = (math.sqrt(nx * nx + ny * ny + nz * nz)
+                             * math.sqrt(ux * ux + uy * uy + uz * uz) + 1e-300)
+                    flat = abs(sx) <= 1e-12 * scale
+                if not flat and not (so * sx < 0.0):
+                    continue  # the origin is on the inner side of this face
+                a0, a1, a2 = _tri_origin(px, py, pz, _pt(ws, q, 0), _pt(ws, q, 1), _pt(ws, q, 2),
+                                         _pt(ws, r, 0), _pt(ws, r, 1), _pt(ws, r, 2))
+                cx = a0 * px + a1 * _pt(ws, q, 0) + a2 * _pt(ws, r, 0)
+                cy = a0 * py + a1 * _pt(ws, q, 1) + a2 * _pt(ws, r, 1)
+                cz = a0 * pz + a1 * _pt(ws, q, 2) + a2 * _pt(ws, r, 2)
+                d2 = cx * cx + cy * cy + cz * cz
+                if d2 < best:
+                    best = d2
+                    found = True
+                    l0 = l1 = l2 = l3 = 0.0
+                    for idx, lam in ((p, a0), (q, a1), (r, a2)):
+                        if idx == 0:
+                            l0 = lam
+                        elif idx == 1:
+                            l1 = lam
+                        elif idx == 2:
+                            l2 = lam
+                        else:
+                            l3 = lam
+            if found or flat:
+                break
+        if not found:
+            return 0.0, 0.0, 0.0, 4
+    # compact the support set
+    mm = 0
+    vx = vy = vz = 0.0
+    for k in range(m):
+        lam = l0 if k == 0 else (l1 if k == 1 else (l2 if k == 2 else l3))
+        if lam > 0.0:
+            for c in range(11):
+                ws[_WS_TMP + 11 * mm + c] = ws[11 * k + c]
+            ws[_WS_LAMBDA + mm] = lam
+            vx += lam * ws[11 * k]
+            vy += lam * ws[11 * k + 1]
+            vz += lam * ws[11 * k + 2]
+            mm += 1
+    for k in range(mm):
+        for c in range(11):
+            ws[11 * k + c] = ws[_WS_TMP + 11 * k + c]
+    return vx, vy, vz, mm
+
+
+@nb.njit(inline="always", **JIT)
+def _store(ws, m, ax, ay, az, bx, by, bz, ka, kb):
+    base = 11 * m
+    ws[base] = ax - bx
+    ws[base + 1] = ay - by
+    ws[base + 2] = az - bz
+    ws[base + 3] = ax
+    ws[base + 4] = ay
+    ws[base + 5] = az
+    ws[base + 6] = bx
+    ws[base + 7] = by
+    ws[base + 8] = bz
+    ws[base + 9] = ka
+    ws[base + 10] = kb
+
+
+@nb.njit(**JIT)
+def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+        VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, dx, dy, dz, rsum, startA, startB):
+    """Distance between the cores of A and B, from the warm-start direction d (A to B).
+
+    Returns ``(code, dist, pax, pay, paz, pbx, pby, pbz, ka, kb)``: ``code`` is
+    NO_CONTACT (dist >= rsum, possibly stopped early on the lower bound),
+    CONTACT (dist < rsum, closest points pA, pB) or DEEP (the cores
+    intersect); ka, kb are the last support vertices (the next warm start).
+    """
+    ax, ay, az, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz, dx, dy, dz,
+                             startA)
+    bx, by, bz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, -dx, -dy, -dz,
+                             startB)
+    _store(ws, 0, ax, ay, az, bx, by, bz, ka, kb)
+    ws[_WS_LAMBDA] = 1.0
+    m = 1
+    vx, vy, vz = ax - bx, ay - by, az - bz
+    tiny = (1e-9 * rsum) ** 2
+    for _ in range(GJK_MAX_ITERATIONS):
+        vv = vx * vx + vy * vy + vz * vz
+        if vv <= tiny:
+            return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+        ax, ay, az, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                                 -vx, -vy, -vz, ka)
+        bx, by, bz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                                 vx, vy, vz, kb)
+        wx, wy, wz = ax - bx, ay - by, az - bz
+        vw = vx * wx + vy * wy + vz * wz
+        if vw > 0.0 and vw * vw >= rsum * rsum * vv:
+            return NO_CONTACT, vw / math.sqrt(vv), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+        if vv - vw <= 1e-12 * vv:
+            break
+        dup = False
+        for k in range(m):
+            if ws[11 * k + 9] == ka and ws[11 * k + 10] == kb:
+                dup = True
+        if dup:
+            break
+        _store(ws, m, ax, ay, az, bx, by, bz, ka, kb)
+        m += 1
+        vx, vy, vz, m = _simplex_reduce(ws, m)
+        if m == 4:
+            return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+    pax = pay = paz = pbx = pby = pbz = 0.0
+    for k in range(m):
+        lam = ws[_WS_LAMBDA + k]
+        pax += lam * ws[11 * k + 3]
+        pay += lam * ws[11 * k + 4]
+        paz += lam * ws[11 * k + 5]
+        pbx += lam * ws[11 * k + 6]
+        pby += lam * ws[11 * k + 7]
+        pbz += lam * ws[11 * k + 8]
+    dist = math.sqrt((pbx - pax) ** 2 + (pby - pay) ** 2 + (pbz - paz) ** 2)
+    if dist >= rsum:
+        return NO_CONTACT, dist, pax, pay, paz, pbx, pby, pbz, ka, kb
+    if dist * dist <= tiny:
+        return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+    return CONTACT, dist, pax, pay, paz, pbx, pby, pbz, ka, kb
+
+
+@nb.njit(**JIT)
+def sat_faces(VA, offA, cntA, adjpA, adjA, PA, poffA, pcntA, RA, ia, oax, oay, oaz,
+              VB, offB, cntB, adjpB, adjB, PB, poffB, pcntB, RB, ib, obx, oby, obz):
+    """Least penetration of two intersecting cores over the face normals of both.
+
+    ``P[poff:poff + pcnt]`` are a core's face planes (nx, ny, nz, h) in its body
+    frame (n . x <= h inside). Returns ``(penetration, ux, uy, uz)`` with u the
+    axis from A to B. Edge-edge axes are not searched, so the penetration is
+    exact when the least one is along a face normal and an upper bound otherwise.
+    """
+    best = math.inf
+    bux = buy = buz = 0.0
+    for q in range(poffA, poffA + pcntA):  # A's outward normals
+        ux = RA[ia, 0] * PA[q, 0] + RA[ia, 1] * PA[q, 1] + RA[ia, 2] * PA[q, 2]
+        uy = RA[ia, 3] * PA[q, 0] + RA[ia, 4] * PA[q, 1] + RA[ia, 5] * PA[q, 2]
+        uz = RA[ia, 6] * PA[q, 0] + RA[ia, 7] * PA[q, 1] + RA[ia, 8] * PA[q, 2]
+        max_a = PA[q, 3] + ux * oax + uy * oay + uz * oaz
+        sx, sy, sz, _ = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                                -ux, -uy, -uz, -1)
+        pen = max_a - (ux * sx + uy * sy + uz * sz)
+        if pen < best:
+            best = pen
+            bux, buy, buz = ux, uy, uz
+    for q in range(poffB, poffB + pcntB):  # B's outward normals: the axis from A is -n
+        nx = RB[ib, 0] * PB[q, 0] + RB[ib, 1] * PB[q, 1] + RB[ib, 2] * PB[q, 2]
+        ny = RB[ib, 3] * PB[q, 0] + RB[ib, 4] * PB[q, 1] + RB[ib, 5] * PB[q, 2]
+        nz = RB[ib, 6] * PB[q, 0] + RB[ib, 7] * PB[q, 1] + RB[ib, 8] * PB[q, 2]
+        max_b = PB[q, 3] + nx * obx + ny * oby + nz * obz
+        sx, sy, sz, _ = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                                -nx, -ny, -nz, -1)
+        pen = max_b - (nx * sx + ny * sy + nz * sz)
+        if pen < best:
+            best = pen
+            bux, buy, buz = -nx, -ny, -nz
+    if pcntA + pcntB == 0:  # two points (spheres) at the same place
+        bux = 1.0
+        best = 0.0
+    return best, bux, buy, buz
+
+
+# ---------------------------------------------------------------- contact patch
+
+
+@nb.njit(inline="always", **JIT)
+def plane_basis(nx, ny, nz):
+    """Two unit vectors completing n to a right-handed orthonormal frame."""
+    if abs(nx) < 0.9:
+        hx, hy, hz = 1.0, 0.0, 0.0
+    else:
+        hx, hy, hz = 0.0, 1.0, 0.0
+    t1x = ny * hz - nz * hy
+    t1y = nz * hx - nx * hz
+    t1z = nx * hy - ny * hx
+    s = 1.0 / math.sqrt(t1x * t1x + t1y * t1y + t1z * t1z)
+    t1x *= s
+    t1y *= s
+    t1z *= s
+    return t1x, t1y, t1z, ny * t1z - nz * t1y, nz * t1x - nx * t1z, nx * t1y - ny * t1x
+
+
+@nb.njit(**JIT)
+def cap(V, off, cnt, E, eoff, ecnt, R, ri, ox, oy, oz, ux, uy, uz, level,
+        t1x, t1y, t1z, t2x, t2y, t2z, sval, out):
+    """Project the body's cap {x in core : u . x >= level} on the plane (t1, t2).
+
+    Writes the in-band vertices and the crossings of edges with the level plane
+    to ``out[:, 0:2]``; returns (number of points, number of in-band vertices).
+    ``sval`` is scratch for the vertices' heights along u.
+    """
+    bx = R[ri, 0] * ux + R[ri, 3] * uy + R[ri, 6] * uz
+    by = R[ri, 1] * ux + R[ri, 4] * uy + R[ri, 7] * uz
+    bz = R[ri, 2] * ux + R[ri, 5] * uy + R[ri, 8] * uz
+    shift = ux * ox + uy * oy + uz * oz
+    npt = 0
+    nin = 0
+    for q in range(cnt):
+        v = off + q
+        s = V[v, 0] * bx + V[v, 1] * by + V[v, 2] * bz + shift
+        sval[q] = s
+        if s >= level:
+            wx = R[ri, 0] * V[v, 0] + R[ri, 1] * V[v, 1] + R[ri, 2] * V[v, 2] + ox
+            wy = R[ri, 3] * V[v, 0] + R[ri, 4] * V[v, 1] + R[ri, 5] * V[v, 2] + oy
+            wz = R[ri, 6] * V[v, 0] + R[ri, 7] * V[v, 1] + R[ri, 8] * V[v, 2] + oz
+            out[npt, 0] = t1x * wx + t1y * wy + t1z * wz
+            out[npt, 1] = t2x * wx + t2y * wy + t2z * wz
+            npt += 1
+            nin += 1
+    if nin < 2:
+        return npt, nin
+    for q in range(eoff, eoff + ecnt):
+        p0 = E[q, 0]
+        p1 = E[q, 1]
+        s0 = sval[p0 - off]
+        s1 = sval[p1 - off]
+        if (s0 >= level) != (s1 >= level):
+            f = (level - s0) / (s1 - s0)
+            lx = V[p0, 0] + f * (V[p1, 0] - V[p0, 0])
+            ly = V[p0, 1] + f * (V[p1, 1] - V[p0, 1])
+            lz = V[p0, 2] + f * (V[p1, 2] - V[p0, 2])
+            wx = R[ri, 0] * lx + R[ri, 1] * ly + R[ri, 2] * lz + ox
+            wy = R[ri, 3] * lx + R[ri, 4] * ly + R[ri, 5] * lz + oy
+            wz = R[ri, 6] * lx + R[ri, 7] * ly + R[ri, 8] * lz + oz
+            out[npt, 0] = t1x * wx + t1y * wy + t1z * wz
+            out[npt, 1] = t2x * wx + t2y * wy + t2z * wz
+            npt += 1
+    return npt, nin
+
+
+@nb.njit(**JIT)
+def hull2d(pts, n, out):
+    """Convex hull (counter-clockwise, no repeated end) of pts[:n]; Andrew's monotone chain.
+
+    Sorts ``pts[:n]`` in place (insertion sort: caps are small). Returns the
+    number of hull vertices written to ``out``.
+    """
+    for i in range(1, n):
+        x, y = pts[i, 0], pts[i, 1]
+        j = i - 1
+        while j >= 0 and (pts[j, 0] > x or (pts[j, 0] == x and pts[j, 1] > y)):
+            pts[j + 1, 0] = pts[j, 0]
+            pts[j + 1, 1] = pts[j, 1]
+            j -= 1
+        pts[j + 1, 0] = x
+        pts[j + 1, 1] = y
+    if n < 3:
+        for i in range(n):
+            out[i, 0] = pts[i, 0]
+            out[i, 1] = pts[i, 1]
+        return n
+    k = 0
+    for i in range(n):  # lower chain
+        while k >= 2 and ((out[k - 1, 0] - out[k - 2, 0]) * (pts[i, 1] - out[k - 2, 1])
+                          - (out[k - 1, 1] - out[k - 2, 1]) * (pts[i, 0] - out[k - 2, 0])) <= 0.0:
+            k -= 1
+        out[k, 0] = pts[i, 0]
+        out[k, 1] = pts[i, 1]
+        k += 1
+    lower = k + 1
+    for i in range(n - 2, -1, -1):  # upper chain
+        while k >= lower and ((out[k - 1, 0] - out[k - 2, 0]) * (pts[i, 1] - out[k - 2, 1])
+                              - (out[k - 1, 1] - out[k - 2, 1])
+                              * (pts[i, 0] - out[k - 2, 0])) <= 0.0:
+            k -= 1
+        out[k, 0] = pts[i, 0]
+        out[k, 1] = pts[i, 1]
+        k += 1
+    return k - 1
+
+
+@nb.njit(**JIT)
+def clip_convex(P, np_, Q, nq, tmp, out):
+    """Intersection of convex CCW polygons P[:np_] and Q[:nq] (Sutherland-Hodgman).
+
+    Returns the vertex count written to ``out`` (``tmp`` is scratch of the same size).
+    """
+    m = np_
+    for i in range(m):
+        out[i, 0] = P[i, 0]
+        out[i, 1] = P[i, 1]
+    for e in range(nq):
+        if m == 0:
+            break
+        ax, ay = Q[e, 0], Q[e, 1]
+        bx, by = Q[(e + 1) % nq, 0], Q[(e + 1) % nq, 1]
+        ex, ey = bx - ax, by - ay
+        for i in range(m):
+            tmp[i, 0] = out[i, 0]
+            tmp[i, 1] = out[i, 1]
+        k = 0
+        for i in range(m):
+            cx, cy = tmp[i, 0], tmp[i, 1]
+            px, py = tmp[(i - 1) % m, 0], tmp[(i - 1) % m, 1]
+            sc = ex * (cy - ay) - ey * (cx - ax)
+            sp = ex * (py - ay) - ey * (px - ax)
+            if sc >= 0.0:
+                if sp < 0.0:
+                    f = sp / (sp - sc)
+                    out[k, 0] = px + f * (cx - px)
+                    out[k, 1] = py + f * (cy - py)
+                    k += 1
+                out[k, 0] = cx
+                out[k, 1] = cy
+                k += 1
+            elif sp >= 0.0:
+                f = sp / (sp - sc)
+                out[k, 0] = px + f * (cx - px)
+                out[k, 1] = py + f * (cy - py)
+                k += 1
+        m = k
+    return m
+
+
+@nb.njit(**JIT)
+def centroid2d(P, n):
+    """Area centroid of polygon P[:n]; the mean of its vertices if it has no area.
+
+    Returns (x, y, ok) with ok False for an empty polygon.
+    """
+    if n == 0:
+        return 0.0, 0.0, False
+    a = 0.0
+    cx = 0.0
+    cy = 0.0
+    mx = 0.0
+    my = 0.0
+    for i in range(n):
+        x0, y0 = P[i, 0], P[i, 1]
+        x1, y1 = P[(i + 1) % n, 0], P[(i + 1) % n, 1]
+        c = x0 * y1 - x1 * y0
+        a += c
+        cx += (x0 + x1) * c
+        cy += (y0 + y1) * c
+        mx += x0
+        my += y0
+    span = 0.0
+    for i in range(n):
+        span = max(span, abs(P[i, 0] - mx / n) + abs(P[i, 1] - my / n))
+    if abs(a) > 1e-9 * span * span and a != 0.0:
+        return cx / (3.0 * a), cy / (3.0 * a), True
+    # a segment or a point: its middle
+    x_lo = x_hi = P[0, 0]
+    y_lo = y_hi = P[0, 1]
+    for i in range(1, n):
+        x_lo = min(x_lo, P[i, 0])
+        x_hi = max(x_hi, P[i, 0])
+        y_lo = min(y_lo, P[i, 1])
+        y_hi = max(y_hi, P[i, 1])
+    return 0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi), True
+
+
+@nb.njit(**JIT)
+def _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
+                 VB, offB, cntB, EB, eoffB, ecntB, RB, ib, obx, oby, obz, with_b,
+                 nx, ny, nz, delta, pax, pay, paz, pbx, pby, pbz, cmx, cmy, cmz):
+    """The contact point: the centroid of the patch if both bodies touch with an edge or a
+    face, else the mid-point ``cm``; B may be a plane (``with_b`` False: A's cap alone)."""
+    t1x, t1y, t1z, t2x, t2y, t2z = plane_basis(nx, ny, nz)
+    na, ina = cap(VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz, nx, ny, nz,
+                  nx * pax + ny * pay + nz * paz - delta, t1x, t1y, t1z, t2x, t2y, t2z,
+                  sc[6, :, 0], sc[0])
+    if ina < 2:
+        return cmx, cmy, cmz
+    ha = hull2d(sc[0], na, sc[2])
+    if with_b:
+        nb_, inb = cap(VB, offB, cntB, EB, eoffB, ecntB, RB, ib, obx, oby, obz, -nx, -ny, -nz,
+                       -(nx * pbx + ny * pby + nz * pbz) - delta, t1x, t1y, t1z, t2x, t2y, t2z,
+                       sc[6, :, 1], sc[1])
+        if inb < 2:
+            return cmx, cmy, cmz
+        hb = hull2d(sc[1], nb_, sc[3])
+        k = clip_convex(sc[2], ha, sc[3], hb, sc[4], sc[5])
+        gx, gy, ok = centroid2d(sc[5], k)
+    else:
+        gx, gy, ok = centroid2d(sc[2], ha)
+    if not ok:
+        return cmx, cmy, cmz
+    gx -= t1x * cmx + t1y * cmy + t1z * cmz
+    gy -= t2x * cmx + t2y * cmy + t2z * cmz
+    return (cmx + gx * t1x + gy * t2x, cmy + gx * t1y + gy * t2y, cmz + gx * t1z + gy * t2z)
+
+
+@nb.njit(**JIT)
+def pair_contact(ws, sc, VA, offA, cntA, adjpA, adjA, EA, eoffA, ecntA, PA, poffA, pcntA,
+                 RA, ia, oax, oay, oaz, ra,
+                 VB, offB, cntB, adjpB, adjB, EB, eoffB, ecntB, PB, poffB, pcntB,
+                 RB, ib, obx, oby, obz, rb, dx, dy, dz, startA, startB):
+    """Contact of sphero-polyhedra A and B (see the module docstring).
+
+    ``d`` is the warm-start direction (A to B). Returns ``(code, nx, ny, nz,
+    delta, cx, cy, cz, ka, kb)``: code NO_CONTACT, CONTACT or DEEP (cores
+    intersect), n the unit normal from A to B, delta the overlap [m], c the
+    contact point, ka and kb the support vertices for the next warm start.
+    """
+    rsum = ra + rb
+    code, dist, pax, pay, paz, pbx, pby, pbz, ka, kb = gjk(
+        ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+        VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, dx, dy, dz, rsum, startA, startB)
+    if code == NO_CONTACT:
+        return NO_CONTACT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+    if code == CONTACT:
+        inv = 1.0 / dist
+        nx, ny, nz = (pbx - pax) * inv, (pby - pay) * inv, (pbz - paz) * inv
+        delta = rsum - dist
+    else:
+        pen, nx, ny, nz = sat_faces(VA, offA, cntA, adjpA, adjA, PA, poffA, pcntA, RA, ia,
+                                    oax, oay, oaz, VB, offB, cntB, adjpB, adjB, PB, poffB,
+                                    pcntB, RB, ib, obx, oby, obz)
+        delta = rsum + pen
+        pax, pay, paz, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                                    nx, ny, nz, ka)
+        pbx, pby, pbz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                                    -nx, -ny, -nz, kb)
+    cmx = 0.5 * (pax + ra * nx + pbx - rb * nx)
+    cmy = 0.5 * (pay + ra * ny + pby - rb * ny)
+    cmz = 0.5 * (paz + ra * nz + pbz - rb * nz)
+    cx, cy, cz = _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
+                              VB, offB, cntB, EB, eoffB, ecntB, RB, ib, obx, oby, obz, True,
+                              nx, ny, nz, delta, pax, pay, paz, pbx, pby, pbz, cmx, cmy, cmz)
+    return code, nx, ny, nz, delta, cx, cy, cz, ka, kb
+
+
+@nb.njit(**JIT)
+def wall_contact(ws, sc, VA, offA, cntA, adjpA, adjA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
+                 ra, T, ident, fnx, fny, fnz, e1x, e1y, e1z, e2x, e2y, e2z, d00, d01, d11,
+                 inv_den, dx, dy, dz, startA):
+    """Contact of sphero-polyhedron A with the triangle T[0:3] (world coordinates).
+
+    ``fn`` is the triangle's unit normal, ``e1``, ``e2`` its edges from T[0]
+    and d00, d01, d11, inv_den its barycentric Gram terms. The contact is with
+    the side of the plane that holds A's centre. If A's lowest point toward the
+    plane projects inside the triangle, the contact is with the face (normal
+    along the face normal, the patch from A's cap); otherwise GJK against the
+    triangle (an edge or vertex contact). A core that crosses the plane is a
+    DEEP contact pushed along the face normal. Returns as :func:`pair_contact`
+    plus a flag that is True for a face contact, and the face's side (+1 or -1).
+    """
+    side = 1.0
+    if fnx * (oax - T[0, 0]) + fny * (oay - T[0, 1]) + fnz * (oaz - T[0, 2]) < 0.0:
+        side = -1.0
+    mx, my, mz = side * fnx, side * fny, side * fnz  # from the wall toward A
+    sx, sy, sz, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                             -mx, -my, -mz, startA)
+    apx, apy, apz = sx - T[0, 0], sy - T[0, 1], sz - T[0, 2]
+    h = mx * apx + my * apy + mz * apz
+    if h >= ra:
+        return NO_CONTACT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, False, side
+    d20 = apx * e1x + apy * e1y + apz * e1z
+    d21 = apx * e2x + apy * e2y + apz * e2z
+    bv = (d11 * d20 - d01 * d21) * inv_den
+    bw = (d00 * d21 - d01 * d20) * inv_den
+    face = bv >= 0.0 and bw >= 0.0 and bv + bw <= 1.0
+    code = CONTACT
+    if not face:
+        code, dist, pax, pay, paz, pbx, pby, pbz, ka, kb = gjk(
+            ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+            T, 0, 3, adjpA, adjA, ident, 0, 0.0, 0.0, 0.0, dx, dy, dz, ra, ka, -1)
+        if code == NO_CONTACT:
+            return NO_CONTACT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, False, side
+        if code == CONTACT:
+            inv = 1.0 / dist
+            nx, ny, nz = (pbx - pax) * inv, (pby - pay) * inv, (pbz - paz) * inv
+            delta = ra - dist
+            cx = 0.5 * (pax + ra * nx + pbx)
+            cy = 0.5 * (pay + ra * ny + pby)
+            cz = 0.5 * (paz + ra * nz + pbz)
+            if -(nx * mx + ny * my + nz * mz) > 1.0 - 1e-9:
+                # along the face normal: a flat contact over the triangle, its patch point
+                cx, cy, cz = _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax,
+                                          oay, oaz, VA, offA, cntA, EA, eoffA, ecntA, RA, ia,
+                                          oax, oay, oaz, False, nx, ny, nz, delta, pax, pay,
+                                          paz, pax, pay, paz, cx, cy, cz)
+            return CONTACT, nx, ny, nz, delta, cx, cy, cz, ka, False, side
+        face = True  # the core crosses the face: push out along its normal
+    if h < 0.0:
+        code = DEEP
+    nx, ny, nz = -mx, -my, -mz
+    delta = ra - h
+    # surface point of A: s - (ra) m; wall point: s - h m; the mid-point between them
+    cmx = sx - 0.5 * (ra + h) * mx
+    cmy = sy - 0.5 * (ra + h) * my
+    cmz = sz - 0.5 * (ra + h) * mz
+    cx, cy, cz = _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
+                              VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz, False,
+                              nx, ny, nz, delta, sx, sy, sz, sx, sy, sz, cmx, cmy, cmz)
+    return code, nx, ny, nz, delta, cx, cy, cz, ka, True, side
+
+
+def contact(a, pos_a, quat_a, b, pos_b, quat_b, warm=None) -> dict:
+    """Python entry to :func:`pair_contact` for two templates (``dem.Sphere`` or
+    ``dem.Polyhedron``) at positions [m] and orientations (w, x, y, z).
+
+    Returns a dict with ``code`` (NO_CONTACT, CONTACT or DEEP), ``normal``
+    (from a to b), ``overlap`` [m] and ``point`` [m]. For tests and inspection.
+    """
+    import numpy as np
+
+    from dem.engine._polyforces import rot_from_quat
+    from dem.engine._prepare import shape_tables
+
+    sh = shape_tables([a, b])
+    quat = np.array([quat_a, quat_b], float)
+    quat /= np.linalg.norm(quat, axis=1)[:, None]
+    rot = np.zeros((2, 9))
+    rot_from_quat(quat, 0, rot)
+    rot_from_quat(quat, 1, rot)
+    pa = np.asarray(pos_a, float)
+    pb = np.asarray(pos_b, float)
+    d = pb - pa if warm is None else np.asarray(warm, float)
+    if not np.any(d):
+        d = np.array([1.0, 0.0, 0.0])
+    si, V, E, P = sh["shp_i"], sh["shp_v"], sh["shp_e"], sh["shp_p"]
+    npts = int((si[:, 1] + si[:, 3]).max()) + 4
+    ws = np.zeros(WS_SIZE)
+    sc = np.zeros((7, npts, 2))
+    r = sh["shp_r"]
+    out = pair_contact(ws, sc, V, si[0, 0], si[0, 1], sh["shp_adjp"], sh["shp_adj"], E,
+                       si[0, 2], si[0, 3], P, si[0, 4], si[0, 5], rot, 0, pa[0], pa[1], pa[2],
+                       r[0], V, si[1, 0], si[1, 1], sh["shp_adjp"], sh["shp_adj"], E,
+                       si[1, 2], si[1, 3], P, si[1, 4], si[1, 5], rot, 1, pb[0], pb[1], pb[2],
+                       r[1], d[0], d[1], d[2], -1, -1)
+    code, nx, ny, nz, delta, cx, cy, cz, _, _ = out
+    return {"code": int(code), "normal": np.array([nx, ny, nz]), "overlap": float(delta),
+            "point": np.array([cx, cy, cz])}

@@ -1,0 +1,349 @@
+"""Convex polyhedra in the DEM engine: mass properties, the contact routine against a
+brute-force reference, and the polyhedral analogues of the sphere physics tests."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+from scipy.spatial import ConvexHull
+
+import dem
+from dem.engine._convex import CONTACT, DEEP, NO_CONTACT, contact
+from dem.engine._geometry import closest_point
+from dem.polyhedron import Polyhedron
+
+G = 9.81
+
+
+def box_points(a: float, b: float, c: float) -> np.ndarray:
+    return np.array([[x, y, z] for x in (-a / 2, a / 2) for y in (-b / 2, b / 2)
+                     for z in (-c / 2, c / 2)])
+
+
+def random_quaternion(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)
+
+
+def quat_matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+# ------------------------------------------------------------------ the template
+
+
+def test_box_mass_properties_are_exact():
+    a, b, c = 0.01, 0.02, 0.03
+    p = Polyhedron(box_points(a, b, c) + [0.1, -0.2, 0.3], "m")
+    v = a * b * c
+    assert_allclose(p.volume, v, rtol=1e-12)
+    assert_allclose(p.principal_inertia_per_density(),
+                    [v * (b * b + c * c) / 12, v * (a * a + c * c) / 12, v * (a * a + b * b) / 12],
+                    rtol=1e-12)
+    assert_allclose(p.vertices.mean(0), 0.0, atol=1e-15)  # centred on the centroid
+    assert_allclose(p.extents, [a, b, c], rtol=1e-12)  # an axis-aligned box keeps its frame
+
+
+def test_principal_frame_of_a_rotated_box():
+    rng = np.random.default_rng(3)
+    q = random_quaternion(rng)
+    pts = box_points(0.01, 0.02, 0.03) @ quat_matrix(q).T
+    p = Polyhedron(pts, "m")
+    assert_allclose(np.sort(p.extents), [0.01, 0.02, 0.03], rtol=1e-9)
+    # placed with input_orientation at the origin, the body lies as its points did
+    assert_allclose(np.sort(p.world_vertices([0, 0, 0], p.input_orientation), axis=0),
+                    np.sort(pts, axis=0), atol=1e-12)
+
+
+def test_rounded_volume_of_a_box_matches_steiner():
+    a, r = 0.01, 0.0005
+    p = Polyhedron(box_points(a, a, a), "m", rounding_radius=r)
+    # the box minus its 12 edge and 8 corner deficits
+    expected = a**3 - 12 * a * (1 - math.pi / 4) * r**2 - 8 * (1 - math.pi / 6) * r**3 \
+        + 12 * 2 * r * (1 - math.pi / 4) * r**2  # edges were counted over the full length
+    assert_allclose(p.rounded_volume, expected, rtol=1e-9)
+    assert_allclose(p.core_vertices.max(0), a / 2 - r, rtol=1e-12)
+    assert p.bounding_radius == pytest.approx(math.sqrt(3) * (a / 2 - r) + r)
+
+
+@pytest.mark.parametrize("points, message", [
+    (np.zeros((3, 3)), "at least 4 points that span a volume"),
+    (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]]), "span a volume"),
+    (np.array([[0, 0, np.nan]] * 5), "finite coordinates"),
+])
+def test_polyhedron_refuses_bad_points(points, message):
+    with pytest.raises(ValueError, match=message):
+        Polyhedron(points, "m")
+
+
+def test_polyhedron_refuses_a_rounding_radius_larger_than_the_body():
+    with pytest.raises(ValueError, match="rounding_radius.*nearest face"):
+        Polyhedron(box_points(0.01, 0.01, 0.002), "m", rounding_radius=0.0011)
+
+
+# ---------------------------------------------------- contact routine vs brute force
+
+
+def _segment_distance(p1, q1, p2, q2):
+    """Distance between segments p1q1 and p2q2 (Ericson 5.1.9)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    den = a * e - b * b
+    s = np.clip((b * f - c * e) / den, 0, 1) if den > 1e-30 else 0.0
+    t = (b * s + f) / e
+    if t < 0:
+        t, s = 0.0, np.clip(-c / a, 0, 1)
+    elif t > 1:
+        t, s = 1.0, np.clip((b - c) / a, 0, 1)
+    c1, c2 = p1 + s * d1, p2 + t * d2
+    return np.linalg.norm(c1 - c2), c2 - c1
+
+
+def _hull_parts(w):
+    h = ConvexHull(w)
+    tris = h.simplices
+    edges = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]],
+                                              tris[:, [2, 0]]]), axis=1), axis=0)
+    return tris, edges, h.equations[:, :3]
+
+
+def reference(wa, wb):
+    """Brute force for two convex point sets: (separated, distance, direction a->b,
+    least penetration over all SAT axes, least penetration over face normals only)."""
+    ta, ea, na = _hull_parts(wa)
+    tb, eb, nb = _hull_parts(wb)
+    axes = [*na, *(-nb)]
+    for i, j in ea:
+        for k, m in eb:
+            c = np.cross(wa[j] - wa[i], wb[m] - wb[k])
+            if np.linalg.norm(c) > 1e-12 * np.linalg.norm(wa[j] - wa[i]) ** 2:
+                axes.append(c / np.linalg.norm(c))
+
+    def pen(u):
+        return max(wa @ u) - min(wb @ u), max(wb @ u) - min(wa @ u)
+
+    pens = [min(pen(u)) for u in axes]
+    face_pens = [pen(u)[0] for u in axes[:len(na) + len(nb)]]
+    if min(pens) < 0:  # a separating axis: compute the distance
+        best, vec = math.inf, None
+        for p, (tri, pts) in ((wa, (tb, wb)), (wb, (ta, wa))):
+            for v in p:
+                for f in tri:
+                    q, _ = closest_point(v, *pts[f])
+                    d = np.linalg.norm(q - v)
+                    if d < best:
+                        best = d
+                        vec = (q - v) if p is wa else (v - q)
+        for i, j in ea:
+            for k, m in eb:
+                d, vv = _segment_distance(wa[i], wa[j], wb[k], wb[m])
+                if d < best:
+                    best, vec = d, vv
+        return True, best, vec / best, None, None
+    return False, 0.0, None, min(pens), min(face_pens)
+
+
+def random_body(rng, material="m", size=4e-3):
+    pts = rng.normal(size=(int(rng.integers(6, 14)), 3)) * size * rng.uniform(0.5, 1.5, 3)
+    inradius = -ConvexHull(Polyhedron(pts, material).vertices).equations[:, 3].max()
+    return Polyhedron(pts, material, rounding_radius=float(rng.uniform(0.05, 0.6)) * inradius)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_contact_matches_brute_force_on_random_convex_pairs(seed):
+    rng = np.random.default_rng(seed)
+    a, b = random_body(rng), random_body(rng)
+    qa, qb = random_quaternion(rng), random_quaternion(rng)
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    xa = rng.normal(size=3) * 1e-3
+    xb = xa + u * (a.bounding_radius + b.bounding_radius) * rng.uniform(0.2, 1.02)
+    wa = a.core_vertices @ quat_matrix(qa).T + xa
+    wb = b.core_vertices @ quat_matrix(qb).T + xb
+    sep, dist, direction, mtd, face_mtd = reference(wa, wb)
+    rsum = a.rounding_radius + b.rounding_radius
+    res = contact(a, xa, qa, b, xb, qb)
+    scale = a.bounding_radius
+    if sep and dist >= rsum * (1 + 1e-9):
+        assert res["code"] == NO_CONTACT
+    elif sep and dist <= rsum * (1 - 1e-9) and dist > 1e-9 * scale:
+        assert res["code"] == CONTACT
+        assert_allclose(res["overlap"], rsum - dist, atol=1e-10 * scale)
+        assert_allclose(res["normal"], direction, atol=1e-6)
+    elif not sep:
+        assert res["code"] == DEEP
+        # the face-normal fallback: exact over face normals, an upper bound of the true depth
+        assert_allclose(res["overlap"] - rsum, face_mtd, atol=1e-10 * scale)
+        assert res["overlap"] - rsum >= mtd - 1e-10 * scale
+    if res["code"] != NO_CONTACT:
+        # swapping the bodies flips the normal and keeps the overlap and the point
+        rev = contact(b, xb, qb, a, xa, qa)
+        assert rev["code"] == res["code"]
+        assert_allclose(rev["overlap"], res["overlap"], atol=1e-10 * scale)
+        assert_allclose(rev["normal"], -res["normal"], atol=1e-6)
+        if res["code"] == CONTACT:
+            assert_allclose(rev["point"], res["point"], atol=1e-7 * scale)
+
+
+def test_face_to_face_contact_point_is_the_centre_of_the_common_area():
+    a = Polyhedron(box_points(0.01, 0.01, 0.01), "m", rounding_radius=5e-4)
+    b = Polyhedron(box_points(0.004, 0.004, 0.004), "m", rounding_radius=2e-4)
+    # b sits on a's top face, offset sideways, overlapping by 1e-5 m
+    xb = np.array([0.002, -0.001, 0.005 + 0.002 - 1e-5])
+    res = contact(a, [0, 0, 0], [1, 0, 0, 0], b, xb, [1, 0, 0, 0])
+    assert res["code"] == CONTACT
+    assert_allclose(res["normal"], [0, 0, 1], atol=1e-12)
+    assert_allclose(res["overlap"], 1e-5, rtol=1e-6)
+    assert_allclose(res["point"][:2], xb[:2], atol=1e-9)  # under b's centre
+    # b hanging over a's edge: the point moves to the middle of the common part of the two
+    # core faces, x in [0.005 - 0.0018, 0.0045]
+    xb2 = np.array([0.005, 0.0, xb[2]])
+    res2 = contact(a, [0, 0, 0], [1, 0, 0, 0], b, xb2, [1, 0, 0, 0])
+    assert_allclose(res2["point"][:2], [(0.005 - 0.0018 + 0.0045) / 2, 0.0], atol=1e-9)
+
+
+def test_sphere_cores_reproduce_the_sphere_contact():
+    s1, s2 = dem.Sphere(0.002, "m"), dem.Sphere(0.003, "m")
+    res = contact(s1, [0, 0, 0], [1, 0, 0, 0], s2, [0.0049, 0, 0], [1, 0, 0, 0])
+    assert res["code"] == CONTACT
+    assert_allclose(res["overlap"], 1e-4, rtol=1e-9)
+    assert_allclose(res["normal"], [1, 0, 0], atol=1e-12)
+    assert_allclose(res["point"], [0.002 - 0.5e-4, 0, 0], atol=1e-12)
+
+
+# ------------------------------------------------------------------ physics
+
+
+STEEL = dem.Material("steel", 7800.0, 2.0e9, 0.3)
+GRAIN = dem.Material("grain", 1300.0, 2.0e8, 0.4)
+
+
+def _scene(particles, e=0.5, mu=0.3, mu_s=None, walls=None, gravity=(0, 0, -G), **kw):
+    walls = [dem.plane_wall("floor", "steel", (0, 0, 0), (0, 0, 1), 0.2)] if walls is None \
+        else walls
+    return dem.Scene(materials=[STEEL, GRAIN], particles=particles, walls=walls,
+                     interactions=[dem.Interaction("grain", "steel", e, mu if mu_s is None
+                                                   else mu_s, mu),
+                                   dem.Interaction("grain", "grain", e, mu if mu_s is None
+                                                   else mu_s, mu)],
+                     gravity=gravity, **kw)
+
+
+CUBE = Polyhedron(box_points(0.01, 0.01, 0.01), "grain")
+
+
+@pytest.mark.parametrize("e", [0.2, 0.5, 0.8])
+def test_cube_dropped_flat_rebounds_with_the_restitution(e):
+    # no gravity: the hysteretic spring lets go at a residual overlap, and gravity acting
+    # while the body leaves it would blur the measure
+    v_in = 0.3
+    sc = _scene([dem.Particles(CUBE, [[0, 0, 0.0051]], velocities=[[0, 0, -v_in]])], e=e,
+                gravity=(0, 0, 0), output=dem.Output(1e-5))
+    ds = dem.run(sc, dem.RunSpec(0.002, threads=1, safe_fraction=0.05))
+    vz = ds.velocity.values[:, 0, 2]
+    assert ds.contact_count.values.max() == 1  # one contact (the floor's two triangles merged)
+    assert_allclose(vz[-1], e * v_in, rtol=2e-3)
+    assert_allclose(ds.angular_velocity.values[-1, 0], 0.0, atol=1e-9)  # flat: no spin
+    assert_allclose(ds.velocity.values[-1, 0, :2], 0.0, atol=1e-12)
+
+
+def test_sliding_box_decelerates_at_mu_g():
+    mu, v0 = 0.3, 0.5
+    box = Polyhedron(box_points(0.01, 0.01, 0.004), "grain")
+    sc = _scene([dem.Particles(box, [[0, 0, 0.002]], velocities=[[v0, 0, 0]])], mu=mu,
+                output=dem.Output(1e-3))
+    ds = dem.run(sc, dem.RunSpec(0.25, threads=1))
+    x = ds.position.values[:, 0, 0]
+    assert_allclose(x[-1], v0**2 / (2 * mu * G), rtol=0.03)
+    # mid-slide deceleration from the velocity record
+    v = ds.velocity.values[:, 0, 0]
+    t = ds.time.values
+    sel = (v > 0.1 * v0) & (v < 0.9 * v0)
+    slope = np.polyfit(t[sel], v[sel], 1)[0]
+    assert_allclose(slope, -mu * G, rtol=0.02)
+
+
+def _tilted_gravity(theta):
+    return (G * math.sin(theta), 0.0, -G * math.cos(theta))
+
+
+def test_box_on_an_incline_sticks_below_the_friction_angle():
+    box = Polyhedron(box_points(0.01, 0.01, 0.004), "grain")
+    theta = math.atan(0.3)  # tan(theta) = 0.3 < mu_s = 0.5
+    sc = _scene([dem.Particles(box, [[0, 0, 0.002]])], mu=0.4, mu_s=0.5,
+                gravity=_tilted_gravity(theta), output=dem.Output(1e-2))
+    ds = dem.run(sc, dem.RunSpec(0.2, threads=1))
+    assert abs(ds.position.values[-1, 0, 0]) < 2e-5  # settles on its spring, no sliding
+
+
+def test_box_on_an_incline_slides_with_g_sin_minus_mu_cos():
+    box = Polyhedron(box_points(0.01, 0.01, 0.004), "grain")
+    theta, mu = math.radians(30), 0.3
+    sc = _scene([dem.Particles(box, [[0, 0, 0.002]])], mu=mu, gravity=_tilted_gravity(theta),
+                output=dem.Output(1e-3))
+    ds = dem.run(sc, dem.RunSpec(0.1, threads=1))
+    t = ds.time.values
+    x = ds.position.values[:, 0, 0]
+    a = G * (math.sin(theta) - mu * math.cos(theta))
+    sel = t > 0.02
+    acc = 2 * np.polyfit(t[sel], x[sel], 2)[0]
+    assert_allclose(acc, a, rtol=0.02)
+    q = ds.orientation.values[:, 0]
+    tilt = 2 * np.degrees(np.arccos(np.minimum(1.0, np.abs(q[:, 0]))))
+    assert tilt.max() < 0.05  # a low box slides on its face, it does not tip
+
+
+def test_tall_box_tips_when_its_centre_passes_the_edge():
+    # w / h = 0.25: tips once tan(theta) > 0.25, while friction (0.8) holds it from sliding
+    w, h = 0.004, 0.016
+    tall = Polyhedron(box_points(w, w, h), "grain")
+    for theta, tips in ((math.atan(0.15), False), (math.atan(0.40), True)):
+        sc = _scene([dem.Particles(tall, [[0, 0, h / 2]])], mu=0.8,
+                    gravity=_tilted_gravity(theta), output=dem.Output(1e-2))
+        ds = dem.run(sc, dem.RunSpec(0.3, threads=1))
+        q = ds.orientation.values[-1, 0]
+        tilt = 2 * math.degrees(math.acos(min(1.0, abs(q[0]))))
+        if tips:
+            assert tilt > 45
+        else:
+            assert tilt < 0.05
+            assert abs(ds.position.values[-1, 0, 0]) < 1e-5  # nor does it slide
+
+
+def test_energy_is_kept_with_e_one_and_no_friction():
+    rng = np.random.default_rng(7)
+    kern = Polyhedron(rng.normal(size=(20, 3)) * [6e-3, 4e-3, 2e-3], "grain")
+    sc = _scene([dem.Particles(kern, [[0, 0, 0.02]], orientations=[random_quaternion(rng)],
+                               angular_velocities=[[5.0, -3.0, 2.0]])],
+                e=1.0, mu=0.0, output=dem.Output(1e-3))
+    ds = dem.run(sc, dem.RunSpec(0.15, threads=1))
+    z = ds.position.values[:, 0, 2]
+    e_tot = ds.kinetic_energy.values + float(ds.mass[0]) * G * z
+    vz = ds.velocity.values[:, 0, 2]
+    assert vz.min() < -0.3 and vz[np.argmin(vz):].max() > 0.3  # it did bounce
+    assert_allclose(e_tot, e_tot[0], rtol=2e-3)
+
+
+def test_two_kernels_collide_with_momentum_kept():
+    rng = np.random.default_rng(11)
+    kern = Polyhedron(rng.normal(size=(16, 3)) * [6e-3, 4e-3, 2e-3], "grain")
+    q = [random_quaternion(rng), random_quaternion(rng)]
+    sc = _scene([dem.Particles(kern, [[-0.012, 0.001, 0], [0.012, -0.001, 0.002]],
+                               velocities=[[0.5, 0, 0], [-0.5, 0, 0]], orientations=q)],
+                e=0.6, mu=0.3, walls=[], gravity=(0, 0, 0), output=dem.Output(1e-3),
+                domain=((-0.1, -0.1, -0.1), (0.1, 0.1, 0.1)))
+    ds = dem.run(sc, dem.RunSpec(0.05, threads=1))
+    m = float(ds.mass[0])
+    p = m * ds.velocity.values.sum(axis=1)
+    assert_allclose(p, 0.0, atol=1e-12 * m)
+    assert np.abs(ds.velocity.values[-1, 0, 0] - 0.5) > 0.05  # they did interact
