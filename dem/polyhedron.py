@@ -75,6 +75,23 @@ def _unique_planes(eq: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     return np.array(keep)
 
 
+def _merge_clusters(points: np.ndarray, tol: float) -> np.ndarray:
+    """Replace each cluster of points (connected by distances below ``tol``) by its mean."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(points).query_pairs(tol, output_type="ndarray")
+    n = len(points)
+    if len(pairs) == 0:
+        return points
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    k, label = connected_components(graph, directed=False)
+    sums = np.zeros((k, 3))
+    np.add.at(sums, label, points)
+    return sums / np.bincount(label, minlength=k)[:, None]
+
+
 def _rotation_to_quaternion(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a proper rotation matrix."""
     m = R
@@ -128,6 +145,12 @@ class Polyhedron(ParticleTemplate):
     core_vertices, core_edges, core_planes
         The eroded core [m]: its vertices, its edges (pairs of vertex indices)
         and its face planes (unit normal, h) with n . x <= h inside.
+    core_deviation : float
+        How far [m] the simulated core lies inside the exact erosion: eroding a
+        finely faceted hull splits each vertex into a cluster of nearby core
+        vertices (a 234-vertex kernel erodes into 924); the vertices of a cluster
+        (closer than r) are merged into their mean, which keeps the vertex count
+        of the hull at a surface error of about 0.08 r for a section-method kernel.
     rounded_volume : float
         Volume of the rounded body [m^3] (Steiner's formula), at most the hull's.
         Mass and inertia are the hull's: the rounding changes the shape, not the
@@ -146,6 +169,7 @@ class Polyhedron(ParticleTemplate):
     core_edges: np.ndarray = field(init=False, repr=False)
     core_planes: np.ndarray = field(init=False, repr=False)
     rounded_volume: float = field(init=False, repr=False)
+    core_deviation: float = field(init=False, repr=False)
     _volume: float = field(init=False, repr=False)
     _inertia: np.ndarray = field(init=False, repr=False)
     _radius: float = field(init=False, repr=False)
@@ -194,10 +218,8 @@ class Polyhedron(ParticleTemplate):
         core_planes[:, 3] -= r
         hs = HalfspaceIntersection(np.column_stack([core_planes[:, :3], -core_planes[:, 3]]),
                                    np.zeros(3))
-        cpts = hs.intersections
-        scale = float(np.abs(cpts).max())
-        _, first = np.unique(np.round(cpts / (1e-9 * scale)), axis=0, return_index=True)
-        cpts = cpts[np.sort(first)]
+        exact = hs.intersections
+        cpts = _merge_clusters(exact, r)
         chull = ConvexHull(cpts)
         cused = np.unique(chull.simplices)
         cmap = np.full(len(cpts), -1)
@@ -224,11 +246,14 @@ class Polyhedron(ParticleTemplate):
         rounded = cvol + area.sum() * r + mean_width * r**2 + 4.0 / 3.0 * math.pi * r**3
         core_pl = _unique_planes(np.column_stack([chull.equations[:, :3],
                                                   -chull.equations[:, 3]]))
+        deviation = float(max(0.0, (exact @ chull.equations[:, :3].T
+                                    + chull.equations[:, 3]).max()))
         inertia_moments = np.where(self.rotation, moments, math.inf)
         for name, value in (("vertices", verts), ("faces", faces.astype(np.int64)),
                             ("axes", axes), ("core_vertices", core),
                             ("core_edges", edges.astype(np.int64)), ("core_planes", core_pl),
                             ("rounded_volume", float(rounded)), ("_volume", vol),
+                            ("core_deviation", deviation),
                             ("_inertia", np.asarray(inertia_moments, float)),
                             ("_radius", float(np.linalg.norm(core, axis=1).max()) + r)):
             object.__setattr__(self, name, value)

@@ -326,7 +326,9 @@ def test_energy_is_kept_with_e_one_and_no_friction():
     sc = _scene([dem.Particles(kern, [[0, 0, 0.02]], orientations=[random_quaternion(rng)],
                                angular_velocities=[[5.0, -3.0, 2.0]])],
                 e=1.0, mu=0.0, output=dem.Output(1e-3))
-    ds = dem.run(sc, dem.RunSpec(0.15, threads=1))
+    # the energy error of a bounce shrinks with the step (0.2% at 0.2 of the critical step,
+    # 0.07% at 0.05): the contact point moves in steps as features enter the overlap
+    ds = dem.run(sc, dem.RunSpec(0.15, threads=1, safe_fraction=0.05))
     z = ds.position.values[:, 0, 2]
     e_tot = ds.kinetic_energy.values + float(ds.mass[0]) * G * z
     vz = ds.velocity.values[:, 0, 2]

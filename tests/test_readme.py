@@ -49,3 +49,20 @@ def test_readme_dem_example_pours_spheres_into_the_box():
     assert np.all(x[:, 2] >= 0.004 * 0.99)
     released = run.attrs["inserted"] * mass * 9.81 * (0.1 - 0.004)
     assert float(run.kinetic_energy[-1]) < 0.01 * released
+
+
+def test_readme_kernel_example_drops_polyhedra_into_the_box():
+    """The README's kernel run: a section-method kernel is a convex polyhedron of the scan's
+    size, and the kernels the inlet feeds (0.02 kg/s for 0.05 s of 0.38 g kernels: 3) end
+    inside the box, on or above its floor, with no deep contact."""
+    import numpy as np
+
+    env: dict = {}
+    exec(_python_block_after("### Kernel shapes"), env)
+    kernel, drop = env["kernel"], env["drop"]
+    assert np.all(np.abs(np.sort(kernel.extents) / [4.42e-3, 8.52e-3, 12.56e-3] - 1) < 0.05)
+    assert drop.attrs["inserted"] == round(0.02 * 0.05 / (1306 * kernel.volume))
+    x = drop.position[-1].values
+    assert np.all(np.abs(x[:, :2]) < 0.03)
+    assert np.all(x[:, 2] > 0.0015)  # the centroid of a lying kernel: above half its thickness
+    assert drop.attrs["deep_pair_contact_steps"] == 0 and drop.attrs["deep_wall_contact_steps"] == 0

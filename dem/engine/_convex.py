@@ -3,15 +3,18 @@ the contact patch (internal).
 
 A particle is a *sphero-polyhedron*: a convex polyhedral core eroded from the
 particle's polyhedron by the rounding radius r, swept by a sphere of radius r
-(Pournin & Liebling 2005, doi:10.1063/1.1710604... see ``dem.scene.Polyhedron``).
+(Pournin & Liebling, Powder Technol. 2005; see :class:`dem.Polyhedron`).
 A sphere is the special case of a one-point core. For two bodies A and B:
 
 - **Distance**: the GJK algorithm (Gilbert, Johnson & Keerthi 1988,
   doi:10.1109/56.2083; in the form of van den Bergen 1999,
   doi:10.1080/10867651.1999.10487502) gives the distance ``d`` between the cores
-  and their closest points ``pA``, ``pB``; it starts from the separating
-  direction of the previous step (the warm start, kept in the contact history),
-  and stops early once its lower bound on ``d`` exceeds rA + rB.
+  and their closest points ``pA``, ``pB``. It is warm-started from the previous
+  step's simplex (its support-vertex pairs, kept in the contact history, so
+  that a steady contact costs one support query per body), supports climb the
+  vertex graph from the last support vertex, and it stops early once its lower
+  bound on ``d`` exceeds rA + rB. Before it, the bodies' oriented bounding
+  boxes are tested for a separating axis (cheap rejection).
 - **Normal and overlap**: ``n = (pB - pA) / d`` (from A to B) and
   ``delta = rA + rB - d``: exact for sphero-polyhedra while the cores stay apart
   (delta < rA + rB). If the cores intersect (a deeper overlap, rare), the normal
@@ -23,7 +26,8 @@ A sphere is the special case of a one-point core. For two bodies A and B:
   surface points ``pA + rA n`` and ``pB - rB n``. If both touch with an edge or
   a face (within the overlap depth of their supporting planes), it is the
   centroid of the *contact patch*: each body's cap (the part of its core within
-  ``delta`` of its supporting plane) is projected on the contact plane, the two
+  ``delta`` of its supporting plane, found by walking the vertex graph from the
+  support vertex) is projected on the contact plane, the two
   convex polygons are intersected, and the area centroid of the intersection is
   lifted to the mid-plane (the manifold reduction of game physics, e.g.
   Gregorius, GDC 2015). A box resting flat is then pushed through its face's
@@ -44,6 +48,8 @@ from dem.engine._jit import JIT
 
 NO_CONTACT, CONTACT, DEEP = 0, 1, 2
 GJK_MAX_ITERATIONS = 48
+#: relative convergence of GJK: the distance is known to this fraction of itself
+GJK_TOLERANCE = 1e-9
 # scratch layout of a thread's simplex buffer ws (length >= WS_SIZE)
 _WS_LAMBDA = 44  # barycentric weights of the 4 simplex points
 _WS_TMP = 48     # compaction buffer (4 x 11)
@@ -249,50 +255,98 @@ def _store(ws, m, ax, ay, az, bx, by, bz, ka, kb):
     ws[base + 10] = kb
 
 
+@nb.njit(inline="always", **JIT)
+def _world(V, k, R, ri, ox, oy, oz):
+    vx, vy, vz = V[k, 0], V[k, 1], V[k, 2]
+    return (R[ri, 0] * vx + R[ri, 1] * vy + R[ri, 2] * vz + ox,
+            R[ri, 3] * vx + R[ri, 4] * vy + R[ri, 5] * vz + oy,
+            R[ri, 6] * vx + R[ri, 7] * vy + R[ri, 8] * vz + oz)
+
+
 @nb.njit(**JIT)
 def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-        VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, dx, dy, dz, rsum, startA, startB):
-    """Distance between the cores of A and B, from the warm-start direction d (A to B).
+        VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, dx, dy, dz, rsum, H, hk, hc):
+    """Distance between the cores of A and B, warm-started from the last step.
+
+    The warm start is the last step's simplex, kept as its support-vertex pairs in
+    ``H[hk, hc:hc + 8]`` (index + 1, 0 = none): rebuilt at the bodies' new poses it
+    is usually still optimal, and GJK stops after one support query. Without it,
+    GJK starts from the direction d (A to B). The final simplex is written back.
 
     Returns ``(code, dist, pax, pay, paz, pbx, pby, pbz, ka, kb)``: ``code`` is
-    NO_CONTACT (dist >= rsum, possibly stopped early on the lower bound),
-    CONTACT (dist < rsum, closest points pA, pB) or DEEP (the cores
-    intersect); ka, kb are the last support vertices (the next warm start).
+    NO_CONTACT (dist >= rsum, possibly stopped early on the lower bound; then
+    (pax, pay, paz) is the unit separating direction from A to B), CONTACT
+    (dist < rsum, closest points pA, pB) or DEEP (the cores intersect); ka, kb
+    are the last support vertices.
     """
-    ax, ay, az, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz, dx, dy, dz,
-                             startA)
-    bx, by, bz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, -dx, -dy, -dz,
-                             startB)
-    _store(ws, 0, ax, ay, az, bx, by, bz, ka, kb)
-    ws[_WS_LAMBDA] = 1.0
-    m = 1
-    vx, vy, vz = ax - bx, ay - by, az - bz
-    tiny = (1e-9 * rsum) ** 2
-    for _ in range(GJK_MAX_ITERATIONS):
-        vv = vx * vx + vy * vy + vz * vz
-        if vv <= tiny:
-            return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+    m = 0
+    for q in range(4):
+        a = int(H[hk, hc + 2 * q]) - 1
+        b = int(H[hk, hc + 2 * q + 1]) - 1
+        if offA <= a < offA + cntA and offB <= b < offB + cntB:
+            ax, ay, az = _world(VA, a, RA, ia, oax, oay, oaz)
+            bx, by, bz = _world(VB, b, RB, ib, obx, oby, obz)
+            _store(ws, m, ax, ay, az, bx, by, bz, a, b)
+            m += 1
+    if m == 0:
         ax, ay, az, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-                                 -vx, -vy, -vz, ka)
+                                 dx, dy, dz, -1)
         bx, by, bz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
-                                 vx, vy, vz, kb)
-        wx, wy, wz = ax - bx, ay - by, az - bz
-        vw = vx * wx + vy * wy + vz * wz
-        if vw > 0.0 and vw * vw >= rsum * rsum * vv:
-            return NO_CONTACT, vw / math.sqrt(vv), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
-        if vv - vw <= 1e-12 * vv:
-            break
-        dup = False
-        for k in range(m):
-            if ws[11 * k + 9] == ka and ws[11 * k + 10] == kb:
-                dup = True
-        if dup:
-            break
-        _store(ws, m, ax, ay, az, bx, by, bz, ka, kb)
-        m += 1
+                                 -dx, -dy, -dz, -1)
+        _store(ws, 0, ax, ay, az, bx, by, bz, ka, kb)
+        ws[_WS_LAMBDA] = 1.0
+        m = 1
+        vx, vy, vz = ax - bx, ay - by, az - bz
+    else:
+        ka = int(ws[9])
+        kb = int(ws[10])
         vx, vy, vz, m = _simplex_reduce(ws, m)
-        if m == 4:
-            return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+    tiny = (1e-9 * rsum) ** 2
+    code = CONTACT
+    sx = sy = sz = lower = 0.0
+    if m == 4:
+        code = DEEP
+    else:
+        for it in range(GJK_MAX_ITERATIONS):
+            vv = vx * vx + vy * vy + vz * vz
+            if vv <= tiny:
+                code = DEEP
+                break
+            ax, ay, az, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                                     -vx, -vy, -vz, ka)
+            bx, by, bz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                                     vx, vy, vz, kb)
+            wx, wy, wz = ax - bx, ay - by, az - bz
+            vw = vx * wx + vy * wy + vz * wz
+            if vw > 0.0 and vw * vw >= rsum * rsum * vv:  # apart: -v separates them
+                inv = 1.0 / math.sqrt(vv)
+                code = NO_CONTACT
+                sx, sy, sz = -vx * inv, -vy * inv, -vz * inv
+                lower = vw * inv  # a lower bound of the distance
+                break
+            if vv - vw <= GJK_TOLERANCE * vv:
+                break
+            dup = False
+            for k in range(m):
+                if ws[11 * k + 9] == ka and ws[11 * k + 10] == kb:
+                    dup = True
+            if dup:
+                break
+            _store(ws, m, ax, ay, az, bx, by, bz, ka, kb)
+            m += 1
+            vx, vy, vz, m = _simplex_reduce(ws, m)
+            if m == 4:
+                code = DEEP
+                break
+    # keep the simplex for the next step (not after a deep contact: it encloses the origin)
+    for q in range(4):
+        keep = q < m and code != DEEP
+        H[hk, hc + 2 * q] = ws[11 * q + 9] + 1.0 if keep else 0.0
+        H[hk, hc + 2 * q + 1] = ws[11 * q + 10] + 1.0 if keep else 0.0
+    if code == DEEP:
+        return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+    if code == NO_CONTACT:
+        return NO_CONTACT, lower, sx, sy, sz, 0.0, 0.0, 0.0, ka, kb
     pax = pay = paz = pbx = pby = pbz = 0.0
     for k in range(m):
         lam = ws[_WS_LAMBDA + k]
@@ -303,10 +357,12 @@ def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
         pby += lam * ws[11 * k + 7]
         pbz += lam * ws[11 * k + 8]
     dist = math.sqrt((pbx - pax) ** 2 + (pby - pay) ** 2 + (pbz - paz) ** 2)
-    if dist >= rsum:
-        return NO_CONTACT, dist, pax, pay, paz, pbx, pby, pbz, ka, kb
     if dist * dist <= tiny:
         return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+    if dist >= rsum:
+        inv = 1.0 / dist
+        return (NO_CONTACT, dist, (pbx - pax) * inv, (pby - pay) * inv, (pbz - paz) * inv,
+                0.0, 0.0, 0.0, ka, kb)
     return CONTACT, dist, pax, pay, paz, pbx, pby, pbz, ka, kb
 
 
@@ -371,50 +427,70 @@ def plane_basis(nx, ny, nz):
 
 
 @nb.njit(**JIT)
-def cap(V, off, cnt, E, eoff, ecnt, R, ri, ox, oy, oz, ux, uy, uz, level,
-        t1x, t1y, t1z, t2x, t2y, t2z, sval, out):
+def cap(V, adjp, adj, R, ri, ox, oy, oz, ux, uy, uz, level, start,
+        t1x, t1y, t1z, t2x, t2y, t2z, mark, stack, out):
     """Project the body's cap {x in core : u . x >= level} on the plane (t1, t2).
 
-    Writes the in-band vertices and the crossings of edges with the level plane
-    to ``out[:, 0:2]``; returns (number of points, number of in-band vertices).
-    ``sval`` is scratch for the vertices' heights along u.
+    Walks the vertex graph from ``start`` (a vertex of the cap: the support
+    vertex along u); the cap's vertices are connected on a convex polytope, so
+    the walk costs the cap's size, not the body's. Writes the cap's vertices
+    and the crossings of its boundary edges with the level plane to
+    ``out[:, 0:2]``; returns (number of points, number of cap vertices).
+    ``mark`` (last entry: the call stamp) and ``stack`` are per-thread scratch.
     """
     bx = R[ri, 0] * ux + R[ri, 3] * uy + R[ri, 6] * uz
     by = R[ri, 1] * ux + R[ri, 4] * uy + R[ri, 7] * uz
     bz = R[ri, 2] * ux + R[ri, 5] * uy + R[ri, 8] * uz
     shift = ux * ox + uy * oy + uz * oz
+    lev = level - shift  # in the body frame
+    stamp = mark[mark.shape[0] - 1] + 1
+    mark[mark.shape[0] - 1] = stamp
     npt = 0
     nin = 0
-    for q in range(cnt):
-        v = off + q
-        s = V[v, 0] * bx + V[v, 1] * by + V[v, 2] * bz + shift
-        sval[q] = s
-        if s >= level:
-            wx = R[ri, 0] * V[v, 0] + R[ri, 1] * V[v, 1] + R[ri, 2] * V[v, 2] + ox
-            wy = R[ri, 3] * V[v, 0] + R[ri, 4] * V[v, 1] + R[ri, 5] * V[v, 2] + oy
-            wz = R[ri, 6] * V[v, 0] + R[ri, 7] * V[v, 1] + R[ri, 8] * V[v, 2] + oz
-            out[npt, 0] = t1x * wx + t1y * wy + t1z * wz
-            out[npt, 1] = t2x * wx + t2y * wy + t2z * wz
-            npt += 1
-            nin += 1
-    if nin < 2:
-        return npt, nin
-    for q in range(eoff, eoff + ecnt):
-        p0 = E[q, 0]
-        p1 = E[q, 1]
-        s0 = sval[p0 - off]
-        s1 = sval[p1 - off]
-        if (s0 >= level) != (s1 >= level):
-            f = (level - s0) / (s1 - s0)
-            lx = V[p0, 0] + f * (V[p1, 0] - V[p0, 0])
-            ly = V[p0, 1] + f * (V[p1, 1] - V[p0, 1])
-            lz = V[p0, 2] + f * (V[p1, 2] - V[p0, 2])
-            wx = R[ri, 0] * lx + R[ri, 1] * ly + R[ri, 2] * lz + ox
-            wy = R[ri, 3] * lx + R[ri, 4] * ly + R[ri, 5] * lz + oy
-            wz = R[ri, 6] * lx + R[ri, 7] * ly + R[ri, 8] * lz + oz
-            out[npt, 0] = t1x * wx + t1y * wy + t1z * wz
-            out[npt, 1] = t2x * wx + t2y * wy + t2z * wz
-            npt += 1
+    top = 0
+    stack[0] = start
+    mark[start] = stamp
+    top = 1
+    while top > 0:
+        top -= 1
+        v = stack[top]
+        sv = V[v, 0] * bx + V[v, 1] * by + V[v, 2] * bz
+        lx, ly, lz = V[v, 0], V[v, 1], V[v, 2]
+        out[npt, 0] = ((R[ri, 0] * t1x + R[ri, 3] * t1y + R[ri, 6] * t1z) * lx
+                       + (R[ri, 1] * t1x + R[ri, 4] * t1y + R[ri, 7] * t1z) * ly
+                       + (R[ri, 2] * t1x + R[ri, 5] * t1y + R[ri, 8] * t1z) * lz)
+        out[npt, 1] = ((R[ri, 0] * t2x + R[ri, 3] * t2y + R[ri, 6] * t2z) * lx
+                       + (R[ri, 1] * t2x + R[ri, 4] * t2y + R[ri, 7] * t2z) * ly
+                       + (R[ri, 2] * t2x + R[ri, 5] * t2y + R[ri, 8] * t2z) * lz)
+        npt += 1
+        nin += 1
+        for e in range(adjp[v], adjp[v + 1]):
+            w = adj[e]
+            if mark[w] == stamp:
+                continue
+            sw = V[w, 0] * bx + V[w, 1] * by + V[w, 2] * bz
+            if sw >= lev:
+                mark[w] = stamp
+                stack[top] = w
+                top += 1
+            else:  # a boundary edge: its crossing with the level plane
+                f = (lev - sv) / (sw - sv)
+                cx = lx + f * (V[w, 0] - lx)
+                cy = ly + f * (V[w, 1] - ly)
+                cz = lz + f * (V[w, 2] - lz)
+                out[npt, 0] = ((R[ri, 0] * t1x + R[ri, 3] * t1y + R[ri, 6] * t1z) * cx
+                               + (R[ri, 1] * t1x + R[ri, 4] * t1y + R[ri, 7] * t1z) * cy
+                               + (R[ri, 2] * t1x + R[ri, 5] * t1y + R[ri, 8] * t1z) * cz)
+                out[npt, 1] = ((R[ri, 0] * t2x + R[ri, 3] * t2y + R[ri, 6] * t2z) * cx
+                               + (R[ri, 1] * t2x + R[ri, 4] * t2y + R[ri, 7] * t2z) * cy
+                               + (R[ri, 2] * t2x + R[ri, 5] * t2y + R[ri, 8] * t2z) * cz)
+                npt += 1
+    # the body's offset along t1, t2 (a translation of every projected point)
+    o1 = t1x * ox + t1y * oy + t1z * oz
+    o2 = t2x * ox + t2y * oy + t2z * oz
+    for q in range(npt):
+        out[q, 0] += o1
+        out[q, 1] += o2
     return npt, nin
 
 
@@ -541,28 +617,30 @@ def centroid2d(P, n):
 
 
 @nb.njit(**JIT)
-def _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
-                 VB, offB, cntB, EB, eoffB, ecntB, RB, ib, obx, oby, obz, with_b,
+def _patch_point(sc, mark, stack, VA, adjpA, adjA, RA, ia, oax, oay, oaz, ka,
+                 VB, adjpB, adjB, RB, ib, obx, oby, obz, kb, with_b,
                  nx, ny, nz, delta, pax, pay, paz, pbx, pby, pbz, cmx, cmy, cmz):
     """The contact point: the centroid of the patch if both bodies touch with an edge or a
-    face, else the mid-point ``cm``; B may be a plane (``with_b`` False: A's cap alone)."""
+    face, else the mid-point ``cm``; B may be a plane (``with_b`` False: A's cap alone).
+    ``ka``, ``kb`` are the bodies' support vertices along n and -n."""
     t1x, t1y, t1z, t2x, t2y, t2z = plane_basis(nx, ny, nz)
-    na, ina = cap(VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz, nx, ny, nz,
-                  nx * pax + ny * pay + nz * paz - delta, t1x, t1y, t1z, t2x, t2y, t2z,
-                  sc[6, :, 0], sc[0])
+    na, ina = cap(VA, adjpA, adjA, RA, ia, oax, oay, oaz, nx, ny, nz,
+                  nx * pax + ny * pay + nz * paz - delta, ka, t1x, t1y, t1z, t2x, t2y, t2z,
+                  mark, stack, sc[0])
     if ina < 2:
         return cmx, cmy, cmz
-    ha = hull2d(sc[0], na, sc[2])
     if with_b:
-        nb_, inb = cap(VB, offB, cntB, EB, eoffB, ecntB, RB, ib, obx, oby, obz, -nx, -ny, -nz,
-                       -(nx * pbx + ny * pby + nz * pbz) - delta, t1x, t1y, t1z, t2x, t2y, t2z,
-                       sc[6, :, 1], sc[1])
+        nb_, inb = cap(VB, adjpB, adjB, RB, ib, obx, oby, obz, -nx, -ny, -nz,
+                       -(nx * pbx + ny * pby + nz * pbz) - delta, kb, t1x, t1y, t1z, t2x, t2y,
+                       t2z, mark, stack, sc[1])
         if inb < 2:
             return cmx, cmy, cmz
+        ha = hull2d(sc[0], na, sc[2])
         hb = hull2d(sc[1], nb_, sc[3])
         k = clip_convex(sc[2], ha, sc[3], hb, sc[4], sc[5])
         gx, gy, ok = centroid2d(sc[5], k)
     else:
+        ha = hull2d(sc[0], na, sc[2])
         gx, gy, ok = centroid2d(sc[2], ha)
     if not ok:
         return cmx, cmy, cmz
@@ -571,24 +649,75 @@ def _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
     return (cmx + gx * t1x + gy * t2x, cmy + gx * t1y + gy * t2y, cmz + gx * t1z + gy * t2z)
 
 
+@nb.njit(inline="always", **JIT)
+def _box_gap(B, ta, tb, RA, ia, oax, oay, oaz, RB, ib, obx, oby, obz, dx, dy, dz):
+    """Gap along d (A to B, any length) between the bodies' bounding boxes (body-frame
+    boxes ``B[t]`` = centre (3), half extents (3), rounding included); > 0: apart."""
+    ga = 0.0
+    gb = 0.0
+    ca = 0.0
+    cb = 0.0
+    for k in range(3):
+        pa = RA[ia, k] * dx + RA[ia, 3 + k] * dy + RA[ia, 6 + k] * dz  # d . (A's axis k)
+        pb = RB[ib, k] * dx + RB[ib, 3 + k] * dy + RB[ib, 6 + k] * dz
+        ca += pa * B[ta, k]
+        cb += pb * B[tb, k]
+        ga += abs(pa) * B[ta, 3 + k]
+        gb += abs(pb) * B[tb, 3 + k]
+    return (dx * (obx - oax) + dy * (oby - oay) + dz * (obz - oaz)) + cb - ca - ga - gb
+
+
 @nb.njit(**JIT)
-def pair_contact(ws, sc, VA, offA, cntA, adjpA, adjA, EA, eoffA, ecntA, PA, poffA, pcntA,
+def boxes_gap(B, ta, tb, RA, ia, oax, oay, oaz, RB, ib, obx, oby, obz, dx, dy, dz):
+    """The largest gap [m] between the bodies' bounding boxes along d, the centre line and
+    the box axes of A and B (each axis normalised); > 0: the bodies are apart by at least
+    that much. A cheap test that rejects most pairs whose bounding spheres overlap."""
+    best = -math.inf
+    for q in range(8):
+        if q == 0:
+            ux, uy, uz = dx, dy, dz
+        elif q == 1:
+            ux, uy, uz = obx - oax, oby - oay, obz - oaz
+        elif q < 5:
+            k = q - 2
+            ux, uy, uz = RA[ia, k], RA[ia, 3 + k], RA[ia, 6 + k]
+        else:
+            k = q - 5
+            ux, uy, uz = RB[ib, k], RB[ib, 3 + k], RB[ib, 6 + k]
+        nn = ux * ux + uy * uy + uz * uz
+        if nn == 0.0:
+            continue
+        g = _box_gap(B, ta, tb, RA, ia, oax, oay, oaz, RB, ib, obx, oby, obz, ux, uy, uz)
+        if g > 0.0:
+            g /= math.sqrt(nn)
+            if g > best:
+                best = g
+            if q < 2:  # apart along the warm start or the centre line: enough
+                return best
+    return best
+
+
+@nb.njit(**JIT)
+def pair_contact(ws, sc, mark, stack, VA, offA, cntA, adjpA, adjA, PA, poffA, pcntA,
                  RA, ia, oax, oay, oaz, ra,
-                 VB, offB, cntB, adjpB, adjB, EB, eoffB, ecntB, PB, poffB, pcntB,
-                 RB, ib, obx, oby, obz, rb, dx, dy, dz, startA, startB):
+                 VB, offB, cntB, adjpB, adjB, PB, poffB, pcntB,
+                 RB, ib, obx, oby, obz, rb, dx, dy, dz, H, hk, hc):
     """Contact of sphero-polyhedra A and B (see the module docstring).
 
-    ``d`` is the warm-start direction (A to B). Returns ``(code, nx, ny, nz,
+    ``d`` is the warm-start direction (A to B) and ``H[hk, hc:hc + 8]`` the
+    simplex kept from the last step (see :func:`gjk`). Returns ``(code, nx, ny, nz,
     delta, cx, cy, cz, ka, kb)``: code NO_CONTACT, CONTACT or DEEP (cores
-    intersect), n the unit normal from A to B, delta the overlap [m], c the
-    contact point, ka and kb the support vertices for the next warm start.
+    intersect), n the unit normal from A to B (for NO_CONTACT: the last
+    separating direction, the next warm start), delta the overlap [m], c the
+    contact point, ka and kb the support vertices for the next warm start. Apart
+    (NO_CONTACT), n is the separating direction and -delta a lower bound of the gap.
     """
     rsum = ra + rb
     code, dist, pax, pay, paz, pbx, pby, pbz, ka, kb = gjk(
         ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-        VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, dx, dy, dz, rsum, startA, startB)
-    if code == NO_CONTACT:
-        return NO_CONTACT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
+        VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz, dx, dy, dz, rsum, H, hk, hc)
+    if code == NO_CONTACT:  # delta < 0: minus a lower bound of the gap
+        return NO_CONTACT, pax, pay, paz, rsum - dist, 0.0, 0.0, 0.0, ka, kb
     if code == CONTACT:
         inv = 1.0 / dist
         nx, ny, nz = (pbx - pax) * inv, (pby - pay) * inv, (pbz - paz) * inv
@@ -598,23 +727,27 @@ def pair_contact(ws, sc, VA, offA, cntA, adjpA, adjA, EA, eoffA, ecntA, PA, poff
                                     oax, oay, oaz, VB, offB, cntB, adjpB, adjB, PB, poffB,
                                     pcntB, RB, ib, obx, oby, obz)
         delta = rsum + pen
-        pax, pay, paz, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-                                    nx, ny, nz, ka)
-        pbx, pby, pbz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
-                                    -nx, -ny, -nz, kb)
+    # the support vertices along n and -n start the cap walks; for a deep contact they are
+    # the touching points too (for a CONTACT, GJK's closest points are)
+    sax, say, saz, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                                nx, ny, nz, ka)
+    sbx, sby, sbz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                                -nx, -ny, -nz, kb)
+    if code == DEEP:
+        pax, pay, paz, pbx, pby, pbz = sax, say, saz, sbx, sby, sbz
     cmx = 0.5 * (pax + ra * nx + pbx - rb * nx)
     cmy = 0.5 * (pay + ra * ny + pby - rb * ny)
     cmz = 0.5 * (paz + ra * nz + pbz - rb * nz)
-    cx, cy, cz = _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
-                              VB, offB, cntB, EB, eoffB, ecntB, RB, ib, obx, oby, obz, True,
+    cx, cy, cz = _patch_point(sc, mark, stack, VA, adjpA, adjA, RA, ia, oax, oay, oaz, ka,
+                              VB, adjpB, adjB, RB, ib, obx, oby, obz, kb, True,
                               nx, ny, nz, delta, pax, pay, paz, pbx, pby, pbz, cmx, cmy, cmz)
     return code, nx, ny, nz, delta, cx, cy, cz, ka, kb
 
 
 @nb.njit(**JIT)
-def wall_contact(ws, sc, VA, offA, cntA, adjpA, adjA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
+def wall_contact(ws, sc, mark, stack, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
                  ra, T, ident, fnx, fny, fnz, e1x, e1y, e1z, e2x, e2y, e2z, d00, d01, d11,
-                 inv_den, dx, dy, dz, startA):
+                 inv_den, dx, dy, dz, H, hk, hc):
     """Contact of sphero-polyhedron A with the triangle T[0:3] (world coordinates).
 
     ``fn`` is the triangle's unit normal, ``e1``, ``e2`` its edges from T[0]
@@ -622,32 +755,36 @@ def wall_contact(ws, sc, VA, offA, cntA, adjpA, adjA, EA, eoffA, ecntA, RA, ia, 
     the side of the plane that holds A's centre. If A's lowest point toward the
     plane projects inside the triangle, the contact is with the face (normal
     along the face normal, the patch from A's cap); otherwise GJK against the
-    triangle (an edge or vertex contact). A core that crosses the plane is a
-    DEEP contact pushed along the face normal. Returns as :func:`pair_contact`
-    plus a flag that is True for a face contact, and the face's side (+1 or -1).
+    triangle (an edge or vertex contact; along the face normal it is a face
+    contact too). A core that crosses the plane is a DEEP contact pushed along
+    the face normal. Returns as :func:`pair_contact` (without kb) plus a flag
+    that is True for a face contact, and the face's side (+1 or -1).
     """
     side = 1.0
     if fnx * (oax - T[0, 0]) + fny * (oay - T[0, 1]) + fnz * (oaz - T[0, 2]) < 0.0:
         side = -1.0
     mx, my, mz = side * fnx, side * fny, side * fnz  # from the wall toward A
     sx, sy, sz, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-                             -mx, -my, -mz, startA)
+                             -mx, -my, -mz, int(H[hk, hc]) - 1)
     apx, apy, apz = sx - T[0, 0], sy - T[0, 1], sz - T[0, 2]
     h = mx * apx + my * apy + mz * apz
-    if h >= ra:
-        return NO_CONTACT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, False, side
+    if h >= ra:  # delta < 0: minus the gap to the plane
+        return NO_CONTACT, 0.0, 0.0, 0.0, ra - h, 0.0, 0.0, 0.0, ka, False, side
+    H[hk, hc] = ka + 1.0  # the next step's hill-climbing start (a one-point simplex)
+    H[hk, hc + 1] = 1.0
+    for q in range(2, 8):
+        H[hk, hc + q] = 0.0
     d20 = apx * e1x + apy * e1y + apz * e1z
     d21 = apx * e2x + apy * e2y + apz * e2z
     bv = (d11 * d20 - d01 * d21) * inv_den
     bw = (d00 * d21 - d01 * d20) * inv_den
     face = bv >= 0.0 and bw >= 0.0 and bv + bw <= 1.0
-    code = CONTACT
     if not face:
-        code, dist, pax, pay, paz, pbx, pby, pbz, ka, kb = gjk(
+        code, dist, pax, pay, paz, pbx, pby, pbz, kg, kb = gjk(
             ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-            T, 0, 3, adjpA, adjA, ident, 0, 0.0, 0.0, 0.0, dx, dy, dz, ra, ka, -1)
+            T, 0, 3, adjpA, adjA, ident, 0, 0.0, 0.0, 0.0, dx, dy, dz, ra, H, hk, hc)
         if code == NO_CONTACT:
-            return NO_CONTACT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, False, side
+            return NO_CONTACT, 0.0, 0.0, 0.0, ra - dist, 0.0, 0.0, 0.0, ka, False, side
         if code == CONTACT:
             inv = 1.0 / dist
             nx, ny, nz = (pbx - pax) * inv, (pby - pay) * inv, (pbz - paz) * inv
@@ -657,25 +794,22 @@ def wall_contact(ws, sc, VA, offA, cntA, adjpA, adjA, EA, eoffA, ecntA, RA, ia, 
             cz = 0.5 * (paz + ra * nz + pbz)
             if -(nx * mx + ny * my + nz * mz) > 1.0 - 1e-9:
                 # along the face normal: a flat contact over the triangle, its patch point
-                cx, cy, cz = _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax,
-                                          oay, oaz, VA, offA, cntA, EA, eoffA, ecntA, RA, ia,
-                                          oax, oay, oaz, False, nx, ny, nz, delta, pax, pay,
-                                          paz, pax, pay, paz, cx, cy, cz)
+                cx, cy, cz = _patch_point(sc, mark, stack, VA, adjpA, adjA, RA, ia, oax, oay,
+                                          oaz, ka, VA, adjpA, adjA, RA, ia, oax, oay, oaz, ka,
+                                          False, nx, ny, nz, delta, sx, sy, sz, sx, sy, sz,
+                                          cx, cy, cz)
             return CONTACT, nx, ny, nz, delta, cx, cy, cz, ka, False, side
-        face = True  # the core crosses the face: push out along its normal
-    if h < 0.0:
-        code = DEEP
+    code = DEEP if h < 0.0 else CONTACT
     nx, ny, nz = -mx, -my, -mz
     delta = ra - h
-    # surface point of A: s - (ra) m; wall point: s - h m; the mid-point between them
+    # surface point of A: s - ra m; wall point: s - h m; the mid-point between them
     cmx = sx - 0.5 * (ra + h) * mx
     cmy = sy - 0.5 * (ra + h) * my
     cmz = sz - 0.5 * (ra + h) * mz
-    cx, cy, cz = _patch_point(sc, VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz,
-                              VA, offA, cntA, EA, eoffA, ecntA, RA, ia, oax, oay, oaz, False,
+    cx, cy, cz = _patch_point(sc, mark, stack, VA, adjpA, adjA, RA, ia, oax, oay, oaz, ka,
+                              VA, adjpA, adjA, RA, ia, oax, oay, oaz, ka, False,
                               nx, ny, nz, delta, sx, sy, sz, sx, sy, sz, cmx, cmy, cmz)
     return code, nx, ny, nz, delta, cx, cy, cz, ka, True, side
-
 
 def contact(a, pos_a, quat_a, b, pos_b, quat_b, warm=None) -> dict:
     """Python entry to :func:`pair_contact` for two templates (``dem.Sphere`` or
@@ -700,16 +834,22 @@ def contact(a, pos_a, quat_a, b, pos_b, quat_b, warm=None) -> dict:
     d = pb - pa if warm is None else np.asarray(warm, float)
     if not np.any(d):
         d = np.array([1.0, 0.0, 0.0])
-    si, V, E, P = sh["shp_i"], sh["shp_v"], sh["shp_e"], sh["shp_p"]
+    si, V, P = sh["shp_i"], sh["shp_v"], sh["shp_p"]
+    ap, aj, box = sh["shp_adjp"], sh["shp_adj"], sh["shp_box"]
     npts = int((si[:, 1] + si[:, 3]).max()) + 4
     ws = np.zeros(WS_SIZE)
     sc = np.zeros((7, npts, 2))
+    mark = np.zeros(len(V) + 1, np.int64)
+    stack = np.zeros(len(V), np.int64)
     r = sh["shp_r"]
-    out = pair_contact(ws, sc, V, si[0, 0], si[0, 1], sh["shp_adjp"], sh["shp_adj"], E,
-                       si[0, 2], si[0, 3], P, si[0, 4], si[0, 5], rot, 0, pa[0], pa[1], pa[2],
-                       r[0], V, si[1, 0], si[1, 1], sh["shp_adjp"], sh["shp_adj"], E,
-                       si[1, 2], si[1, 3], P, si[1, 4], si[1, 5], rot, 1, pb[0], pb[1], pb[2],
-                       r[1], d[0], d[1], d[2], -1, -1)
-    code, nx, ny, nz, delta, cx, cy, cz, _, _ = out
-    return {"code": int(code), "normal": np.array([nx, ny, nz]), "overlap": float(delta),
-            "point": np.array([cx, cy, cz])}
+    if boxes_gap(box, 0, 1, rot, 0, pa[0], pa[1], pa[2], rot, 1, pb[0], pb[1], pb[2],
+                 d[0], d[1], d[2]) > 0.0:
+        code, nx, ny, nz, delta, cx, cy, cz = NO_CONTACT, 0, 0, 0, 0, 0, 0, 0
+    else:
+        out = pair_contact(ws, sc, mark, stack, V, si[0, 0], si[0, 1], ap, aj, P, si[0, 4],
+                           si[0, 5], rot, 0, pa[0], pa[1], pa[2], r[0], V, si[1, 0], si[1, 1],
+                           ap, aj, P, si[1, 4], si[1, 5], rot, 1, pb[0], pb[1], pb[2], r[1],
+                           d[0], d[1], d[2], np.zeros((1, 8)), 0, 0)
+        code, nx, ny, nz, delta, cx, cy, cz, _, _ = out
+    return {"code": int(code), "normal": np.array([nx, ny, nz], float), "overlap": float(delta),
+            "point": np.array([cx, cy, cz], float)}

@@ -538,7 +538,7 @@ _FORCES = _forces_sph
 
 def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at,
              radius, mass, inv_mass, inv_inertia, tmpl, cp, cpw,
-             shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, face_plane,
+             shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, shp_box, face_plane,
              verts0, vert_wall, faces, face_wall, face_edge, edge_vert, face_geom,
              wall_vel, wall_t0, wall_t1,
              ins_particle, ins_time, ins_pos, ins_vel, ins_quat,
@@ -597,7 +597,9 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
         npts = max(npts, shp_i[t, 1] + shp_i[t, 3] + 4)
     poly = (shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot,
             np.zeros((nthreads, WS_SIZE)), np.zeros((nthreads, 7, npts if POLY else 1, 2)),
-            np.zeros((nthreads, 3, 3)), ident, face_plane, np.zeros((nthreads, 2), np.int64))
+            np.zeros((nthreads, 3, 3)), ident, face_plane, np.zeros((nthreads, 2), np.int64),
+            shp_box, np.zeros((nthreads, shp_v.shape[0] + 1), np.int64),
+            np.zeros((nthreads, shp_v.shape[0]), np.int64))
 
     # energy budget: kinetic + potential (>= 0 inside the domain) of what is present
     budget = _energy(vel, angvel, active, mass, inv_inertia, rot)

@@ -6,7 +6,7 @@ with the contact geometry of :mod:`dem.engine._convex`. Every body is a
 sphero-polyhedron; a sphere is a one-vertex core. ``poly`` is the tuple
 
 ``(shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri,
-ident, face_plane, dstat)``:
+ident, face_plane, dstat, shp_box, mark, stack)``:
 
 - ``shp_i[t]`` = (vertex offset, count, edge offset, count, plane offset,
   count) of template t into ``shp_v`` (core vertices, body frame [m]),
@@ -17,22 +17,30 @@ ident, face_plane, dstat)``:
 - per-thread scratch ``ws`` (GJK simplex), ``sc`` (contact patch), ``tri``
   (a wall triangle) and ``ident`` (an identity rotation);
 - ``face_plane[f]``: the coplanar group of wall face f (one contact per group);
-- ``dstat[thread]``: counts of deep (core-intersecting) pair and wall contacts.
+- ``dstat[thread]``: counts of deep (core-intersecting) pair and wall contacts;
+- ``shp_box[t]``: the body-frame bounding box (centre, half extents) of template t;
+- per-thread ``mark`` and ``stack``: scratch of the cap walks.
 
-The last 5 history columns hold the warm start: the last normal (3) and the
-last support vertices of both bodies (+1, 0 = none).
+The last 13 history columns hold the warm start: the last normal or separating
+direction (3), the last GJK simplex as support-vertex pairs (8, index + 1,
+0 = none), and for bodies apart a lower bound of their gap [m] with the distance
+they may have closed since (2): while that distance is below the gap, the pair
+is not examined (conservative advancement on a bound of the relative surface
+speed, |v_i - v_j| + |w_i| R_i + |w_j| R_j with R the bounding radii).
 """
 
 from __future__ import annotations
 
 import numba as nb
 
-from dem.engine._convex import DEEP, NO_CONTACT, pair_contact, wall_contact
+import math
+
+from dem.engine._convex import DEEP, NO_CONTACT, boxes_gap, pair_contact, wall_contact
 from dem.engine._jit import variant
 from dem.engine._laws import contact_force
 
 WITH_ROLLING = True  # compile-time switch, overridden per kernel variant
-N_WARM = 5
+N_WARM = 13
 
 
 def _pair_forces_poly(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rlaw, dt,
@@ -44,7 +52,7 @@ def _pair_forces_poly(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw
     so that ``pcontact`` counts real contacts for the output.
     """
     shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri, ident, \
-        face_plane, dstat = poly
+        face_plane, dstat, shp_box, mark, stack = poly
     hb = hist.shape[1] - N_WARM
     nchunk = 4 * buf.shape[0]
     size = (ncon + nchunk - 1) // nchunk
@@ -63,24 +71,44 @@ def _pair_forces_poly(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw
                 dx = pos[j, 0] - pos[i, 0]
                 dy = pos[j, 1] - pos[i, 1]
                 dz = pos[j, 2] - pos[i, 2]
-            code, nx, ny, nz, delta, cx, cy, cz, ka, kb = pair_contact(
-                wst, sct, shp_v, shp_i[ti, 0], shp_i[ti, 1], shp_adjp, shp_adj, shp_e,
-                shp_i[ti, 2], shp_i[ti, 3], shp_p, shp_i[ti, 4], shp_i[ti, 5], rot, i,
-                pos[i, 0], pos[i, 1], pos[i, 2], shp_r[ti],
-                shp_v, shp_i[tj, 0], shp_i[tj, 1], shp_adjp, shp_adj, shp_e,
-                shp_i[tj, 2], shp_i[tj, 3], shp_p, shp_i[tj, 4], shp_i[tj, 5], rot, j,
-                pos[j, 0], pos[j, 1], pos[j, 2], shp_r[tj], dx, dy, dz,
-                int(hist[k, hb + 3]) - 1, int(hist[k, hb + 4]) - 1)
-            hist[k, hb + 3] = ka + 1.0
-            hist[k, hb + 4] = kb + 1.0
+            gap = hist[k, hb + 11]
+            if gap > 0.0:
+                rvx = vel[i, 0] - vel[j, 0]
+                rvy = vel[i, 1] - vel[j, 1]
+                rvz = vel[i, 2] - vel[j, 2]
+                sp = (math.sqrt(rvx * rvx + rvy * rvy + rvz * rvz) + radius[i] * math.sqrt(
+                    angvel[i, 0] ** 2 + angvel[i, 1] ** 2 + angvel[i, 2] ** 2) + radius[j]
+                    * math.sqrt(angvel[j, 0] ** 2 + angvel[j, 1] ** 2 + angvel[j, 2] ** 2))
+                closed = hist[k, hb + 12] + sp * dt
+                if closed < gap:
+                    hist[k, hb + 12] = closed
+                    pcontact[k] = 0
+                    continue
+            nx = ny = nz = delta = cx = cy = cz = 0.0
+            bgap = boxes_gap(shp_box, ti, tj, rot, i, pos[i, 0], pos[i, 1], pos[i, 2], rot, j,
+                             pos[j, 0], pos[j, 1], pos[j, 2], dx, dy, dz)
+            if bgap > 0.0:
+                code = NO_CONTACT
+                delta = -bgap
+            else:
+                code, nx, ny, nz, delta, cx, cy, cz, ka, kb = pair_contact(
+                    wst, sct, mark[tid], stack[tid], shp_v, shp_i[ti, 0], shp_i[ti, 1],
+                    shp_adjp, shp_adj, shp_p, shp_i[ti, 4], shp_i[ti, 5], rot, i,
+                    pos[i, 0], pos[i, 1], pos[i, 2], shp_r[ti],
+                    shp_v, shp_i[tj, 0], shp_i[tj, 1], shp_adjp, shp_adj, shp_p,
+                    shp_i[tj, 4], shp_i[tj, 5], rot, j,
+                    pos[j, 0], pos[j, 1], pos[j, 2], shp_r[tj], dx, dy, dz, hist, k, hb + 3)
+                hist[k, hb] = nx  # the normal, or the separating direction if apart
+                hist[k, hb + 1] = ny
+                hist[k, hb + 2] = nz
             if code == NO_CONTACT:
                 for h in range(hb):
                     hist[k, h] = 0.0
+                hist[k, hb + 11] = -delta
+                hist[k, hb + 12] = 0.0
                 pcontact[k] = 0
                 continue
-            hist[k, hb] = nx
-            hist[k, hb + 1] = ny
-            hist[k, hb + 2] = nz
+            hist[k, hb + 11] = 0.0
             if code == DEEP:
                 dstat[tid, 0] += 1
             cix, ciy, ciz = cx - pos[i, 0], cy - pos[i, 1], cz - pos[i, 2]
@@ -122,7 +150,7 @@ def _particle_forces_poly(pos, vel, angvel, force, torque, active, radius, inv_m
     has none (a particle sliding across a triangle boundary keeps its spring).
     """
     shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri, ident, \
-        face_plane, dstat = poly
+        face_plane, dstat, shp_box, mark, stack = poly
     hb = whist.shape[1] - N_WARM
     hdt = 0.5 * dt
     for i in nb.prange(pos.shape[0]):
@@ -153,8 +181,21 @@ def _particle_forces_poly(pos, vel, angvel, force, torque, active, radius, inv_m
         ti = tmpl[i]
         ri = shp_r[ti]
         px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+        spin = radius[i] * math.sqrt(angvel[i, 0] ** 2 + angvel[i, 1] ** 2 + angvel[i, 2] ** 2)
         for u in range(a0, a1):
             f = wcol[u]
+            gap = whist[u, hb + 11]
+            if gap > 0.0:
+                w = face_wall[f]
+                rvx = vel[i, 0] - wall_vel_now[w, 0]
+                rvy = vel[i, 1] - wall_vel_now[w, 1]
+                rvz = vel[i, 2] - wall_vel_now[w, 2]
+                closed = whist[u, hb + 12] + (math.sqrt(rvx * rvx + rvy * rvy + rvz * rvz)
+                                              + spin) * dt
+                if closed < gap:
+                    whist[u, hb + 12] = closed
+                    cand_kind[u] = -1
+                    continue
             for v in range(3):
                 for a in range(3):
                     trt[v, a] = verts[faces[f, v], a]
@@ -164,16 +205,18 @@ def _particle_forces_poly(pos, vel, angvel, force, torque, active, radius, inv_m
                 dy = (trt[0, 1] + trt[1, 1] + trt[2, 1]) / 3.0 - py
                 dz = (trt[0, 2] + trt[1, 2] + trt[2, 2]) / 3.0 - pz
             code, nx, ny, nz, delta, cx, cy, cz, ka, isface, side = wall_contact(
-                wst, sct, shp_v, shp_i[ti, 0], shp_i[ti, 1], shp_adjp, shp_adj, shp_e,
-                shp_i[ti, 2], shp_i[ti, 3], rot, i, px, py, pz, ri, trt, ident,
+                wst, sct, mark[tid], stack[tid], shp_v, shp_i[ti, 0], shp_i[ti, 1], shp_adjp,
+                shp_adj, rot, i, px, py, pz, ri, trt, ident,
                 face_geom[f, 0], face_geom[f, 1], face_geom[f, 2], face_geom[f, 3],
                 face_geom[f, 4], face_geom[f, 5], face_geom[f, 6], face_geom[f, 7],
                 face_geom[f, 8], face_geom[f, 9], face_geom[f, 10], face_geom[f, 11],
-                face_geom[f, 12], dx, dy, dz, int(whist[u, hb + 3]) - 1)
-            whist[u, hb + 3] = ka + 1.0
+                face_geom[f, 12], dx, dy, dz, whist, u, hb + 3)
             if code == NO_CONTACT:
                 cand_kind[u] = -1
+                whist[u, hb + 11] = -delta
+                whist[u, hb + 12] = 0.0
                 continue
+            whist[u, hb + 11] = 0.0
             if code == DEEP:
                 dstat[tid, 1] += 1
             cand_kind[u] = 0 if isface else 1

@@ -377,9 +377,10 @@ def shape_tables(templates: list) -> dict:
     A sphere is a one-vertex core at its centre with its radius as rounding
     radius; a polyhedron brings its eroded core (vertices, edges, face planes)
     and its rounding radius. The vertex graph (CSR) serves hill-climbing support
-    queries.
+    queries and cap walks; ``shp_box`` is the bounding box of the rounded body in
+    its body frame (centre, half extents) for a cheap separation test.
     """
-    vs, es, ps, rows, rr = [], [], [], [], []
+    vs, es, ps, rows, rr, boxes = [], [], [], [], [], []
     nv = ne = npl = 0
     for t in templates:
         if t.kind == "sphere":
@@ -391,6 +392,8 @@ def shape_tables(templates: list) -> dict:
             core, edges, planes, r = (t.core_vertices, t.core_edges, t.core_planes,
                                       t.rounding_radius)
         rows.append([nv, len(core), ne, len(edges), npl, len(planes)])
+        lo, hi = core.min(0), core.max(0)
+        boxes.append([*(0.5 * (lo + hi)), *(0.5 * (hi - lo) + r)])
         vs.append(core)
         es.append(edges + nv)
         ps.append(planes)
@@ -409,4 +412,5 @@ def shape_tables(templates: list) -> dict:
     adj = np.array([b for x in nbr for b in x], np.int64)
     return dict(shp_i=np.array(rows, np.int64).reshape(-1, 6), shp_v=shp_v, shp_e=shp_e,
                 shp_p=np.ascontiguousarray(np.vstack(ps), float).reshape(-1, 4),
-                shp_adjp=adjp, shp_adj=adj, shp_r=np.array(rr, float))
+                shp_adjp=adjp, shp_adj=adj, shp_r=np.array(rr, float),
+                shp_box=np.array(boxes, float).reshape(-1, 6))
