@@ -27,9 +27,10 @@ A sphere is the special case of a one-point core. For two bodies A and B:
   a face (within the overlap depth of their supporting planes), it is the
   centroid of the *contact patch*: each body's cap (the part of its core within
   ``delta`` of its supporting plane, found by walking the vertex graph from the
-  support vertex) is projected on the contact plane, the two
-  convex polygons are intersected, and the area centroid of the intersection is
-  lifted to the mid-plane (the manifold reduction of game physics, e.g.
+  support vertex) is projected on the contact plane and reduced to the convex
+  polygon of its extreme points in 8 directions (exact for a box face or a
+  strip, inscribed in the cap otherwise), the two polygons are intersected, and
+  the area centroid of the intersection is lifted to the mid-plane (the manifold reduction of game physics, e.g.
   Gregorius, GDC 2015). A box resting flat is then pushed through its face's
   centre, and a tilt moves the point continuously toward the lower edge.
 
@@ -535,6 +536,43 @@ def hull2d(pts, n, out):
     return k - 1
 
 
+#: directions of the cap reduction (see :func:`extreme_polygon`)
+N_DIRECTIONS = 8
+_COS = tuple(math.cos(2.0 * math.pi * k / N_DIRECTIONS) for k in range(N_DIRECTIONS))
+_SIN = tuple(math.sin(2.0 * math.pi * k / N_DIRECTIONS) for k in range(N_DIRECTIONS))
+
+
+@nb.njit(**JIT)
+def extreme_polygon(pts, n, out):
+    """The convex polygon (CCW) of the points of pts[:n] extreme in 8 directions.
+
+    Extreme points ordered by direction lie in counter-clockwise order on the
+    hull, so no sort is needed. The polygon is inscribed in the hull of the
+    points: it is the hull itself for up to four corners at angles of at least
+    45 degrees (a box face, a strip), and close to it otherwise. Returns the
+    vertex count (at most 8).
+    """
+    m = 0
+    for k in range(N_DIRECTIONS):
+        cx = _COS[k]
+        cy = _SIN[k]
+        best = -math.inf
+        q = 0
+        for i in range(n):
+            s = pts[i, 0] * cx + pts[i, 1] * cy
+            if s > best:
+                best = s
+                q = i
+        if m > 0 and out[m - 1, 0] == pts[q, 0] and out[m - 1, 1] == pts[q, 1]:
+            continue
+        out[m, 0] = pts[q, 0]
+        out[m, 1] = pts[q, 1]
+        m += 1
+    if m > 1 and out[m - 1, 0] == out[0, 0] and out[m - 1, 1] == out[0, 1]:
+        m -= 1
+    return m
+
+
 @nb.njit(**JIT)
 def clip_convex(P, np_, Q, nq, tmp, out):
     """Intersection of convex CCW polygons P[:np_] and Q[:nq] (Sutherland-Hodgman).
@@ -549,17 +587,17 @@ def clip_convex(P, np_, Q, nq, tmp, out):
         if m == 0:
             break
         ax, ay = Q[e, 0], Q[e, 1]
-        bx, by = Q[(e + 1) % nq, 0], Q[(e + 1) % nq, 1]
-        ex, ey = bx - ax, by - ay
+        e1 = e + 1 if e + 1 < nq else 0
+        ex, ey = Q[e1, 0] - ax, Q[e1, 1] - ay
         for i in range(m):
             tmp[i, 0] = out[i, 0]
             tmp[i, 1] = out[i, 1]
         k = 0
+        px, py = tmp[m - 1, 0], tmp[m - 1, 1]
+        sp = ex * (py - ay) - ey * (px - ax)
         for i in range(m):
             cx, cy = tmp[i, 0], tmp[i, 1]
-            px, py = tmp[(i - 1) % m, 0], tmp[(i - 1) % m, 1]
             sc = ex * (cy - ay) - ey * (cx - ax)
-            sp = ex * (py - ay) - ey * (px - ax)
             if sc >= 0.0:
                 if sp < 0.0:
                     f = sp / (sp - sc)
@@ -574,6 +612,7 @@ def clip_convex(P, np_, Q, nq, tmp, out):
                 out[k, 0] = px + f * (cx - px)
                 out[k, 1] = py + f * (cy - py)
                 k += 1
+            px, py, sp = cx, cy, sc
         m = k
     return m
 
@@ -635,12 +674,12 @@ def _patch_point(sc, mark, stack, VA, adjpA, adjA, RA, ia, oax, oay, oaz, ka,
                        t2z, mark, stack, sc[1])
         if inb < 2:
             return cmx, cmy, cmz
-        ha = hull2d(sc[0], na, sc[2])
-        hb = hull2d(sc[1], nb_, sc[3])
+        ha = extreme_polygon(sc[0], na, sc[2])
+        hb = extreme_polygon(sc[1], nb_, sc[3])
         k = clip_convex(sc[2], ha, sc[3], hb, sc[4], sc[5])
         gx, gy, ok = centroid2d(sc[5], k)
     else:
-        ha = hull2d(sc[0], na, sc[2])
+        ha = extreme_polygon(sc[0], na, sc[2])
         gx, gy, ok = centroid2d(sc[2], ha)
     if not ok:
         return cmx, cmy, cmz
