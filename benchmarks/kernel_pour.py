@@ -4,13 +4,15 @@ The setup of ``sphere_pour.py`` (an open 0.2 m x 0.2 m box of 10 triangles,
 softened springs of K_nl = 5000 N/m for particle pairs and walls, restitution
 0.5, friction 0.5, dt = 1e-5 s), with 2000 convex polyhedral kernels in place
 of the 8 mm spheres: 20 distinct sample-2 kernels (synthetic wedge scans, the
-section method at 0.5 mm array distance, each about 234 vertices and 460
-faces), randomly oriented on a jittered lattice, density 1200 kg/m^3. The
-sphere pour runs in the same process with the same step count.
+section method at 0.5 mm array distance), randomly oriented on a jittered
+lattice, density 1200 kg/m^3, once with the section method's default polygon
+fit (about 250 core vertices, 490 triangles) and once with a 0.2 mm fit
+tolerance (about 130 vertices, still within the paper's 3.81% on the axes).
+The sphere pour runs in the same process with the same step count.
 
 Prints throughput in particle-steps per second for both, on 1 thread and on
-2, the time spent in deep (core-intersecting) contacts, and as its last line
-the ratio of kernels to spheres on one thread (the goal: at least 0.2)::
+2, the deep (core-intersecting) contact-steps, and as its last line the ratio
+of default-fit kernels to spheres on one thread (the goal: at least 0.2)::
 
     ratio kernels/spheres 1 core: X
 
@@ -37,8 +39,12 @@ import particles  # noqa: E402
 N_TEMPLATES = 20
 
 
-def kernel_templates(n: int = N_TEMPLATES, seed: int = 2022) -> list[dem.Polyhedron]:
-    models = particles.KernelPopulation().models(n, array_distance=0.5e-3, seed=seed)
+def kernel_templates(n: int = N_TEMPLATES, seed: int = 2022,
+                     tolerance: float | None = None) -> list[dem.Polyhedron]:
+    """Section-method kernels (0.5 mm array distance) of the sample-2 population; the
+    polygon-fit ``tolerance`` [m] (None: the section method's default) sets the face count."""
+    models = particles.KernelPopulation().models(n, array_distance=0.5e-3, seed=seed,
+                                                 tolerance=tolerance)
     return [dem.Polyhedron(m.vertices, "grain") for m in models]
 
 
@@ -95,34 +101,36 @@ def main(argv: list[str]) -> int:
     steps = int(argv[1]) if len(argv) > 1 else 20000
     spec = demo_spec(steps=steps)
     spec["n"] = len(spec["positions"])
-    t0 = time.perf_counter()
-    templates = kernel_templates()
-    nv = np.mean([len(t.core_vertices) for t in templates])
-    nf = np.mean([len(t.faces) for t in templates])
-    print(f"kernel pour: {spec['n']} kernels of {len(templates)} shapes (mean {nv:.0f} core "
-          f"vertices, {nf:.0f} triangles; built in {time.perf_counter() - t0:.1f} s), "
-          f"{steps} steps of {spec['dt']:g} s")
+    fits = {"default polygon fit": None, "0.2 mm polygon fit": 0.2e-3}
+    models = {}
+    for label, tol in fits.items():
+        t0 = time.perf_counter()
+        models[label] = kernel_templates(tolerance=tol)
+        ts = models[label]
+        nv = np.mean([len(t.core_vertices) for t in ts])
+        nf = np.mean([len(t.faces) for t in ts])
+        print(f"kernel pour, {label}: {spec['n']} kernels of {len(ts)} shapes (mean {nv:.0f} "
+              f"core vertices, {nf:.0f} triangles; built in {time.perf_counter() - t0:.1f} s), "
+              f"{steps} steps of {spec['dt']:g} s")
     warm = dict(spec, steps=50)
     for th in (1, 2):  # load the cached kernels in this process before timing
-        run_kernels(warm, templates, th)
+        run_kernels(warm, models["default polygon fit"], th)
         run_graincal(warm, th)
-    res = {}
-    for th in (1, 2):
-        sph = run_graincal(spec, th)
-        ker = run_kernels(spec, templates, th)
-        res[th] = (sph, ker)
-        print(f"{th} thread{'s' if th > 1 else ''}: spheres {sph['particle_steps_per_s']:.3e}, "
-              f"kernels {ker['particle_steps_per_s']:.3e} particle-steps/s "
-              f"({ker['wall_s']:.1f} s, {ker['rebuilds']} list rebuilds; final mean z "
-              f"{ker['final_mean_z'] * 1e3:.1f} mm, max speed {ker['final_max_speed']:.3f} m/s, "
-              f"{ker['mean_contacts']:.2f} contacts per kernel, deep pair/wall contact-steps "
-              f"{ker['deep'][0]}/{ker['deep'][1]}); ratio "
-              f"{ker['particle_steps_per_s'] / sph['particle_steps_per_s']:.3f}")
-    sph, ker = res[1]
-    print(f"ratio kernels/spheres 1 core: "
-          f"{ker['particle_steps_per_s'] / sph['particle_steps_per_s']:.3f}")
+    ratios = {}
+    for label, ts in models.items():
+        for th in (1, 2):
+            sph = run_graincal(spec, th)
+            ker = run_kernels(spec, ts, th)
+            ratios[label, th] = ker["particle_steps_per_s"] / sph["particle_steps_per_s"]
+            print(f"{label}, {th} thread{'s' if th > 1 else ''}: spheres "
+                  f"{sph['particle_steps_per_s']:.3e}, kernels {ker['particle_steps_per_s']:.3e} "
+                  f"particle-steps/s ({ker['wall_s']:.1f} s, {ker['rebuilds']} list rebuilds; "
+                  f"final mean z {ker['final_mean_z'] * 1e3:.1f} mm, max speed "
+                  f"{ker['final_max_speed']:.3f} m/s, {ker['mean_contacts']:.2f} contacts per "
+                  f"kernel, deep pair/wall contact-steps {ker['deep'][0]}/{ker['deep'][1]}); "
+                  f"ratio {ratios[label, th]:.3f}")
+    print(f"ratio kernels/spheres 1 core: {ratios['default polygon fit', 1]:.3f}")
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main(sys.argv))

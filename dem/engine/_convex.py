@@ -30,9 +30,10 @@ A sphere is the special case of a one-point core. For two bodies A and B:
   support vertex) is projected on the contact plane and reduced to the convex
   polygon of its extreme points in 8 directions (exact for a box face or a
   strip, inscribed in the cap otherwise), the two polygons are intersected, and
-  the area centroid of the intersection is lifted to the mid-plane (the manifold reduction of game physics, e.g.
-  Gregorius, GDC 2015). A box resting flat is then pushed through its face's
-  centre, and a tilt moves the point continuously toward the lower edge.
+  the area centroid of the intersection is lifted to the mid-plane (the
+  manifold reduction of game physics, e.g. Gregorius, GDC 2015). A box resting
+  flat is then pushed through its face's centre, and a tilt moves the point
+  toward the lower edge.
 
 All functions work on plain arrays: a body is ``(V, off, cnt, R, ri, ox, oy,
 oz)``, its core vertices ``V[off:off + cnt]`` in its body frame, the rotation
@@ -493,47 +494,6 @@ def cap(V, adjp, adj, R, ri, ox, oy, oz, ux, uy, uz, level, start,
         out[q, 0] += o1
         out[q, 1] += o2
     return npt, nin
-
-
-@nb.njit(**JIT)
-def hull2d(pts, n, out):
-    """Convex hull (counter-clockwise, no repeated end) of pts[:n]; Andrew's monotone chain.
-
-    Sorts ``pts[:n]`` in place (insertion sort: caps are small). Returns the
-    number of hull vertices written to ``out``.
-    """
-    for i in range(1, n):
-        x, y = pts[i, 0], pts[i, 1]
-        j = i - 1
-        while j >= 0 and (pts[j, 0] > x or (pts[j, 0] == x and pts[j, 1] > y)):
-            pts[j + 1, 0] = pts[j, 0]
-            pts[j + 1, 1] = pts[j, 1]
-            j -= 1
-        pts[j + 1, 0] = x
-        pts[j + 1, 1] = y
-    if n < 3:
-        for i in range(n):
-            out[i, 0] = pts[i, 0]
-            out[i, 1] = pts[i, 1]
-        return n
-    k = 0
-    for i in range(n):  # lower chain
-        while k >= 2 and ((out[k - 1, 0] - out[k - 2, 0]) * (pts[i, 1] - out[k - 2, 1])
-                          - (out[k - 1, 1] - out[k - 2, 1]) * (pts[i, 0] - out[k - 2, 0])) <= 0.0:
-            k -= 1
-        out[k, 0] = pts[i, 0]
-        out[k, 1] = pts[i, 1]
-        k += 1
-    lower = k + 1
-    for i in range(n - 2, -1, -1):  # upper chain
-        while k >= lower and ((out[k - 1, 0] - out[k - 2, 0]) * (pts[i, 1] - out[k - 2, 1])
-                              - (out[k - 1, 1] - out[k - 2, 1])
-                              * (pts[i, 0] - out[k - 2, 0])) <= 0.0:
-            k -= 1
-        out[k, 0] = pts[i, 0]
-        out[k, 1] = pts[i, 1]
-        k += 1
-    return k - 1
 
 
 #: directions of the cap reduction (see :func:`extreme_polygon`)

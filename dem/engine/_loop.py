@@ -425,6 +425,10 @@ def _forces(par, rolling, pos, vel, angvel, force, torque, active, radius, inv_m
 _forces_sph = variant(_forces, "_sph", False)
 _forces_poly = variant(_forces, "_poly", False, _F_PR=_forces_ppr, _F_P=_forces_pp,
                        _F_SR=_forces_psr, _F_S=_forces_ps)
+# serial-only dispatchers: a serial run never compiles the (slow to compile) threaded kernels
+_forces_sph_ser = variant(_forces, "_sph_ser", False, _F_PR=_forces_sr, _F_P=_forces_s)
+_forces_poly_ser = variant(_forces, "_poly_ser", False, _F_PR=_forces_psr, _F_P=_forces_ps,
+                           _F_SR=_forces_psr, _F_S=_forces_ps)
 
 
 @nb.njit(**JIT)
@@ -804,6 +808,12 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
 
 _kick_drift_pp = variant(_kick_drift, "_pp", True, POLY=True)
 _kick_drift_ps = variant(_kick_drift, "_ps", False, POLY=True)
+# one compiled loop per shape family and threading: spheres or polyhedra, threaded or serial
 run_loop_poly = variant(run_loop, "_poly", False, POLY=True, _FORCES=_forces_poly,
                         _KD_P=_kick_drift_pp, _KD_S=_kick_drift_ps)
+run_loop_poly_serial = variant(run_loop, "_poly_ser", False, POLY=True,
+                               _FORCES=_forces_poly_ser, _KD_P=_kick_drift_ps,
+                               _KD_S=_kick_drift_ps)
+run_loop_serial = variant(run_loop, "_sph_ser", False, _FORCES=_forces_sph_ser,
+                          _KD_P=_kick_drift_s)
 run_loop = variant(run_loop, "_sph", False)

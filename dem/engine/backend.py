@@ -51,7 +51,10 @@ class NumbaBackend:
         from dem.engine import _loop  # imports (and loads cached) kernels
 
         a = prep.arrays
-        loop = _loop.run_loop_poly if prep.polyhedral else _loop.run_loop
+        if prep.parallel:
+            loop = _loop.run_loop_poly if prep.polyhedral else _loop.run_loop
+        else:  # serial loops leave the threaded kernels uncompiled
+            loop = _loop.run_loop_poly_serial if prep.polyhedral else _loop.run_loop_serial
         t0 = _time.perf_counter()
         status = int(loop(**a))
         wall = _time.perf_counter() - t0
