@@ -221,6 +221,20 @@ def test_sphere_cores_reproduce_the_sphere_contact():
     assert_allclose(res["point"], [0.002 - 0.5e-4, 0, 0], atol=1e-12)
 
 
+def test_sphere_against_a_cube_face_edge_and_corner():
+    cube = Polyhedron(box_points(0.01, 0.01, 0.01), "m", rounding_radius=5e-4)
+    ball = dem.Sphere(0.002, "m")
+    core = 0.005 - 5e-4
+    for direction in ([0, 0, 1], [1, 0, 1], [1, 1, 1]):  # face, edge, corner
+        u = np.array(direction, float) / np.linalg.norm(direction)
+        corner = core * np.array(direction, float)  # the core's nearest feature point
+        x = corner + u * (5e-4 + 0.002 - 3e-5)  # 30 um overlap with the rounded cube
+        res = contact(cube, [0, 0, 0], [1, 0, 0, 0], ball, x, [1, 0, 0, 0])
+        assert res["code"] == CONTACT
+        assert_allclose(res["overlap"], 3e-5, rtol=1e-6)
+        assert_allclose(res["normal"], u, atol=1e-9)
+
+
 # ------------------------------------------------------------------ physics
 
 
@@ -349,3 +363,20 @@ def test_two_kernels_collide_with_momentum_kept():
     p = m * ds.velocity.values.sum(axis=1)
     assert_allclose(p, 0.0, atol=1e-12 * m)
     assert np.abs(ds.velocity.values[-1, 0, 0] - 0.5) > 0.05  # they did interact
+
+
+def test_sphere_on_a_free_cube_rebounds_with_the_restitution():
+    """A sphere hits the centre of a free cube's face head-on (no gravity): the normal
+    relative velocity reverses with factor e, momentum is kept, and nothing spins."""
+    e, v0 = 0.6, 0.4
+    ball = dem.Sphere(0.002, "grain")
+    sc = _scene([dem.Particles(CUBE, [[0, 0, 0]]),
+                 dem.Particles(ball, [[0, 0, 0.0072]], velocities=[[0, 0, -v0]])],
+                e=e, walls=[], gravity=(0, 0, 0), output=dem.Output(1e-4),
+                domain=((-0.05, -0.05, -0.05), (0.05, 0.05, 0.05)))
+    ds = dem.run(sc, dem.RunSpec(0.01, threads=1, safe_fraction=0.05))
+    v = ds.velocity.values[-1]
+    m = ds.mass.values
+    assert_allclose(v[1, 2] - v[0, 2], e * v0, rtol=2e-3)
+    assert_allclose((m[:, None] * v).sum(0), [0, 0, -m[1] * v0], atol=1e-9 * m[1] * v0)
+    assert_allclose(ds.angular_velocity.values[-1], 0.0, atol=1e-9)

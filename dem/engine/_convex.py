@@ -445,6 +445,15 @@ def cap(V, adjp, adj, R, ri, ox, oy, oz, ux, uy, uz, level, start,
     bz = R[ri, 2] * ux + R[ri, 5] * uy + R[ri, 8] * uz
     shift = ux * ox + uy * oy + uz * oz
     lev = level - shift  # in the body frame
+    # the plane axes in the body frame, and the body's offset along them
+    p1x = R[ri, 0] * t1x + R[ri, 3] * t1y + R[ri, 6] * t1z
+    p1y = R[ri, 1] * t1x + R[ri, 4] * t1y + R[ri, 7] * t1z
+    p1z = R[ri, 2] * t1x + R[ri, 5] * t1y + R[ri, 8] * t1z
+    p2x = R[ri, 0] * t2x + R[ri, 3] * t2y + R[ri, 6] * t2z
+    p2y = R[ri, 1] * t2x + R[ri, 4] * t2y + R[ri, 7] * t2z
+    p2z = R[ri, 2] * t2x + R[ri, 5] * t2y + R[ri, 8] * t2z
+    o1 = t1x * ox + t1y * oy + t1z * oz
+    o2 = t2x * ox + t2y * oy + t2z * oz
     stamp = mark[mark.shape[0] - 1] + 1
     mark[mark.shape[0] - 1] = stamp
     npt = 0
@@ -458,12 +467,8 @@ def cap(V, adjp, adj, R, ri, ox, oy, oz, ux, uy, uz, level, start,
         v = stack[top]
         sv = V[v, 0] * bx + V[v, 1] * by + V[v, 2] * bz
         lx, ly, lz = V[v, 0], V[v, 1], V[v, 2]
-        out[npt, 0] = ((R[ri, 0] * t1x + R[ri, 3] * t1y + R[ri, 6] * t1z) * lx
-                       + (R[ri, 1] * t1x + R[ri, 4] * t1y + R[ri, 7] * t1z) * ly
-                       + (R[ri, 2] * t1x + R[ri, 5] * t1y + R[ri, 8] * t1z) * lz)
-        out[npt, 1] = ((R[ri, 0] * t2x + R[ri, 3] * t2y + R[ri, 6] * t2z) * lx
-                       + (R[ri, 1] * t2x + R[ri, 4] * t2y + R[ri, 7] * t2z) * ly
-                       + (R[ri, 2] * t2x + R[ri, 5] * t2y + R[ri, 8] * t2z) * lz)
+        out[npt, 0] = p1x * lx + p1y * ly + p1z * lz + o1
+        out[npt, 1] = p2x * lx + p2y * ly + p2z * lz + o2
         npt += 1
         nin += 1
         for e in range(adjp[v], adjp[v + 1]):
@@ -480,31 +485,16 @@ def cap(V, adjp, adj, R, ri, ox, oy, oz, ux, uy, uz, level, start,
                 cx = lx + f * (V[w, 0] - lx)
                 cy = ly + f * (V[w, 1] - ly)
                 cz = lz + f * (V[w, 2] - lz)
-                out[npt, 0] = ((R[ri, 0] * t1x + R[ri, 3] * t1y + R[ri, 6] * t1z) * cx
-                               + (R[ri, 1] * t1x + R[ri, 4] * t1y + R[ri, 7] * t1z) * cy
-                               + (R[ri, 2] * t1x + R[ri, 5] * t1y + R[ri, 8] * t1z) * cz)
-                out[npt, 1] = ((R[ri, 0] * t2x + R[ri, 3] * t2y + R[ri, 6] * t2z) * cx
-                               + (R[ri, 1] * t2x + R[ri, 4] * t2y + R[ri, 7] * t2z) * cy
-                               + (R[ri, 2] * t2x + R[ri, 5] * t2y + R[ri, 8] * t2z) * cz)
+                out[npt, 0] = p1x * cx + p1y * cy + p1z * cz + o1
+                out[npt, 1] = p2x * cx + p2y * cy + p2z * cz + o2
                 npt += 1
-    # the body's offset along t1, t2 (a translation of every projected point)
-    o1 = t1x * ox + t1y * oy + t1z * oz
-    o2 = t2x * ox + t2y * oy + t2z * oz
-    for q in range(npt):
-        out[q, 0] += o1
-        out[q, 1] += o2
     return npt, nin
-
-
-#: directions of the cap reduction (see :func:`extreme_polygon`)
-N_DIRECTIONS = 8
-_COS = tuple(math.cos(2.0 * math.pi * k / N_DIRECTIONS) for k in range(N_DIRECTIONS))
-_SIN = tuple(math.sin(2.0 * math.pi * k / N_DIRECTIONS) for k in range(N_DIRECTIONS))
 
 
 @nb.njit(**JIT)
 def extreme_polygon(pts, n, out):
-    """The convex polygon (CCW) of the points of pts[:n] extreme in 8 directions.
+    """The convex polygon (CCW) of the points of pts[:n] extreme in 8 directions (every 45
+    degrees), in one pass over the points.
 
     Extreme points ordered by direction lie in counter-clockwise order on the
     hull, so no sort is needed. The polygon is inscribed in the hull of the
@@ -512,17 +502,34 @@ def extreme_polygon(pts, n, out):
     45 degrees (a box face, a strip), and close to it otherwise. Returns the
     vertex count (at most 8).
     """
+    h = math.sqrt(0.5)
+    b0 = b1 = b2 = b3 = b4 = b5 = b6 = b7 = -math.inf
+    i0 = i1 = i2 = i3 = i4 = i5 = i6 = i7 = 0
+    for i in range(n):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        a = (x + y) * h
+        b = (y - x) * h
+        # directions 0, 45, ..., 315 degrees: x, a, y, b, -x, -a, -y, -b
+        if x > b0:
+            b0, i0 = x, i
+        if a > b1:
+            b1, i1 = a, i
+        if y > b2:
+            b2, i2 = y, i
+        if b > b3:
+            b3, i3 = b, i
+        if -x > b4:
+            b4, i4 = -x, i
+        if -a > b5:
+            b5, i5 = -a, i
+        if -y > b6:
+            b6, i6 = -y, i
+        if -b > b7:
+            b7, i7 = -b, i
+    idx = (i0, i1, i2, i3, i4, i5, i6, i7)
     m = 0
-    for k in range(N_DIRECTIONS):
-        cx = _COS[k]
-        cy = _SIN[k]
-        best = -math.inf
-        q = 0
-        for i in range(n):
-            s = pts[i, 0] * cx + pts[i, 1] * cy
-            if s > best:
-                best = s
-                q = i
+    for q in idx:
         if m > 0 and out[m - 1, 0] == pts[q, 0] and out[m - 1, 1] == pts[q, 1]:
             continue
         out[m, 0] = pts[q, 0]
