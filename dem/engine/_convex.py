@@ -368,6 +368,25 @@ def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
     return CONTACT, dist, pax, pay, paz, pbx, pby, pbz, ka, kb
 
 
+@nb.njit(inline="always", **JIT)
+def _face_penetration(P, poff, pcnt, R, ri, ox, oy, oz, V, off, cnt, adjp, adj, Ro, io,
+                      px, py, pz, best, bux, buy, buz, sign):
+    """Least penetration over the face normals n of one body (planes P, pose R, o) of the
+    other body (core V, pose Ro, p): the own extent h + n . o less the other's least
+    n . x. Updates (best, axis); the axis is sign * n."""
+    for q in range(poff, poff + pcnt):
+        ux = R[ri, 0] * P[q, 0] + R[ri, 1] * P[q, 1] + R[ri, 2] * P[q, 2]
+        uy = R[ri, 3] * P[q, 0] + R[ri, 4] * P[q, 1] + R[ri, 5] * P[q, 2]
+        uz = R[ri, 6] * P[q, 0] + R[ri, 7] * P[q, 1] + R[ri, 8] * P[q, 2]
+        own = P[q, 3] + ux * ox + uy * oy + uz * oz
+        sx, sy, sz, _ = support(V, off, cnt, adjp, adj, Ro, io, px, py, pz, -ux, -uy, -uz, -1)
+        pen = own - (ux * sx + uy * sy + uz * sz)
+        if pen < best:
+            best = pen
+            bux, buy, buz = sign * ux, sign * uy, sign * uz
+    return best, bux, buy, buz
+
+
 @nb.njit(**JIT)
 def sat_faces(VA, offA, cntA, adjpA, adjA, PA, poffA, pcntA, RA, ia, oax, oay, oaz,
               VB, offB, cntB, adjpB, adjB, PB, poffB, pcntB, RB, ib, obx, oby, obz):
@@ -378,30 +397,13 @@ def sat_faces(VA, offA, cntA, adjpA, adjA, PA, poffA, pcntA, RA, ia, oax, oay, o
     axis from A to B. Edge-edge axes are not searched, so the penetration is
     exact when the least one is along a face normal and an upper bound otherwise.
     """
-    best = math.inf
-    bux = buy = buz = 0.0
-    for q in range(poffA, poffA + pcntA):  # A's outward normals
-        ux = RA[ia, 0] * PA[q, 0] + RA[ia, 1] * PA[q, 1] + RA[ia, 2] * PA[q, 2]
-        uy = RA[ia, 3] * PA[q, 0] + RA[ia, 4] * PA[q, 1] + RA[ia, 5] * PA[q, 2]
-        uz = RA[ia, 6] * PA[q, 0] + RA[ia, 7] * PA[q, 1] + RA[ia, 8] * PA[q, 2]
-        max_a = PA[q, 3] + ux * oax + uy * oay + uz * oaz
-        sx, sy, sz, _ = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
-                                -ux, -uy, -uz, -1)
-        pen = max_a - (ux * sx + uy * sy + uz * sz)
-        if pen < best:
-            best = pen
-            bux, buy, buz = ux, uy, uz
-    for q in range(poffB, poffB + pcntB):  # B's outward normals: the axis from A is -n
-        nx = RB[ib, 0] * PB[q, 0] + RB[ib, 1] * PB[q, 1] + RB[ib, 2] * PB[q, 2]
-        ny = RB[ib, 3] * PB[q, 0] + RB[ib, 4] * PB[q, 1] + RB[ib, 5] * PB[q, 2]
-        nz = RB[ib, 6] * PB[q, 0] + RB[ib, 7] * PB[q, 1] + RB[ib, 8] * PB[q, 2]
-        max_b = PB[q, 3] + nx * obx + ny * oby + nz * obz
-        sx, sy, sz, _ = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-                                -nx, -ny, -nz, -1)
-        pen = max_b - (nx * sx + ny * sy + nz * sz)
-        if pen < best:
-            best = pen
-            bux, buy, buz = -nx, -ny, -nz
+    best, bux, buy, buz = _face_penetration(PA, poffA, pcntA, RA, ia, oax, oay, oaz,
+                                            VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                                            math.inf, 0.0, 0.0, 0.0, 1.0)
+    # B's outward normals: the axis from A to B is minus the normal
+    best, bux, buy, buz = _face_penetration(PB, poffB, pcntB, RB, ib, obx, oby, obz,
+                                            VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                                            best, bux, buy, buz, -1.0)
     if pcntA + pcntB == 0:  # two points (spheres) at the same place
         bux = 1.0
         best = 0.0

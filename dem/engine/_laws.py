@@ -158,3 +158,41 @@ def contact_force(normal_law, rolling_law, hist, k, nx, ny, nz, delta, vx, vy, v
             hist[k, H_MY] = sy
             hist[k, H_MZ] = sz
     return fx, fy, fz, mx, my, mz
+
+
+@nb.njit(inline="always", **JIT)
+def wall_force(normal_law, rolling_law, whist, u, nx, ny, nz, delta, vel, angvel, i,
+               cix, ciy, ciz, wall_vel, w, cpw, t, dt, cand_f):
+    """Force and torque [N, N m] on particle i of its wall contact ``u`` at the arm ci
+    (contact point minus centre) against wall w moving at ``wall_vel[w]``; the force is
+    also written to ``cand_f[u]`` (the wall receives its opposite)."""
+    w0, w1, w2 = angvel[i, 0], angvel[i, 1], angvel[i, 2]
+    vx = vel[i, 0] + w1 * ciz - w2 * ciy - wall_vel[w, 0]
+    vy = vel[i, 1] + w2 * cix - w0 * ciz - wall_vel[w, 1]
+    vz = vel[i, 2] + w0 * ciy - w1 * cix - wall_vel[w, 2]
+    fx, fy, fz, mx, my, mz = contact_force(normal_law, rolling_law, whist, u, nx, ny, nz,
+                                           delta, vx, vy, vz, w0, w1, w2, cpw, t, w, dt)
+    cand_f[u, 0] = fx
+    cand_f[u, 1] = fy
+    cand_f[u, 2] = fz
+    return (fx, fy, fz, ciy * fz - ciz * fy + mx, ciz * fx - cix * fz + my,
+            cix * fy - ciy * fx + mz)
+
+
+@nb.njit(inline="always", **JIT)
+def store_and_kick(force, torque, ncontact, vel, inv_mass, g, i, fx, fy, fz, tx, ty, tz, nc,
+                   hdt, kick):
+    """Store particle i's force, torque and contact count; with ``kick`` also its second
+    half kick of the velocity (the angular one is the caller's)."""
+    force[i, 0] = fx
+    force[i, 1] = fy
+    force[i, 2] = fz
+    torque[i, 0] = tx
+    torque[i, 1] = ty
+    torque[i, 2] = tz
+    ncontact[i] = nc
+    if kick:
+        im = inv_mass[i]
+        vel[i, 0] += (fx * im + g[0]) * hdt
+        vel[i, 1] += (fy * im + g[1]) * hdt
+        vel[i, 2] += (fz * im + g[2]) * hdt

@@ -16,7 +16,8 @@ import numpy as np
 from dem.engine._geometry import (EDGE_AB, FACE, VERTEX_A, closest_point_triangle,
                                   quat_integrate)
 from dem.engine._jit import JIT, variant
-from dem.engine._laws import N_HISTORY, N_HISTORY_ROLLING, contact_force
+from dem.engine._laws import (N_HISTORY, N_HISTORY_ROLLING, contact_force, store_and_kick,
+                              wall_force)
 from dem.engine._neighbors import build_pairs, build_wall_candidates
 from dem.engine._polyforces import (N_WARM, _pair_forces_poly_p, _pair_forces_poly_pr,
                                     _pair_forces_poly_s, _pair_forces_poly_sr,
@@ -296,37 +297,19 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
             delta = ri - d
             li = ri - 0.5 * delta
             cix, ciy, ciz = li * nx, li * ny, li * nz
-            w = face_wall[f]
-            w0, w1, w2 = angvel[i, 0], angvel[i, 1], angvel[i, 2]
-            vx = vel[i, 0] + w1 * ciz - w2 * ciy - wall_vel_now[w, 0]
-            vy = vel[i, 1] + w2 * cix - w0 * ciz - wall_vel_now[w, 1]
-            vz = vel[i, 2] + w0 * ciy - w1 * cix - wall_vel_now[w, 2]
-            cfx, cfy, cfz, mx, my, mz = contact_force(
-                nlaw, rlaw if WITH_ROLLING else 0, whist, u, nx, ny, nz, delta, vx, vy, vz,
-                w0, w1, w2,
-                cpw, tmpl[i], w, dt)
-            cand_f[u, 0] = cfx
-            cand_f[u, 1] = cfy
-            cand_f[u, 2] = cfz
+            cfx, cfy, cfz, ctx, cty, ctz = wall_force(
+                nlaw, rlaw if WITH_ROLLING else 0, whist, u, nx, ny, nz, delta, vel, angvel, i,
+                cix, ciy, ciz, wall_vel_now, face_wall[f], cpw, tmpl[i], dt, cand_f)
             fx += cfx
             fy += cfy
             fz += cfz
-            tx += ciy * cfz - ciz * cfy + mx
-            ty += ciz * cfx - cix * cfz + my
-            tz += cix * cfy - ciy * cfx + mz
+            tx += ctx
+            ty += cty
+            tz += ctz
             nc += 1
-        force[i, 0] = fx
-        force[i, 1] = fy
-        force[i, 2] = fz
-        torque[i, 0] = tx
-        torque[i, 1] = ty
-        torque[i, 2] = tz
-        ncontact[i] = nc
+        store_and_kick(force, torque, ncontact, vel, inv_mass, g, i, fx, fy, fz, tx, ty, tz, nc,
+                       hdt, kick)
         if kick:
-            im = inv_mass[i]
-            vel[i, 0] += (fx * im + g[0]) * hdt
-            vel[i, 1] += (fy * im + g[1]) * hdt
-            vel[i, 2] += (fz * im + g[2]) * hdt
             ii = inv_inertia[i, 0]
             if ii > 0.0:
                 angvel[i, 0] += tx * ii * hdt

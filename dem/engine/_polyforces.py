@@ -37,7 +37,7 @@ import math
 
 from dem.engine._convex import DEEP, NO_CONTACT, boxes_gap, pair_contact, wall_contact
 from dem.engine._jit import variant
-from dem.engine._laws import contact_force
+from dem.engine._laws import contact_force, store_and_kick, wall_force
 
 WITH_ROLLING = True  # compile-time switch, overridden per kernel variant
 N_WARM = 13
@@ -265,37 +265,20 @@ def _particle_forces_poly(pos, vel, angvel, force, torque, active, radius, inv_m
             whist[u, hb] = nx
             whist[u, hb + 1] = ny
             whist[u, hb + 2] = nz
-            cix, ciy, ciz = cand_q[u, 0] - px, cand_q[u, 1] - py, cand_q[u, 2] - pz
-            w = face_wall[wcol[u]]
-            w0, w1, w2 = angvel[i, 0], angvel[i, 1], angvel[i, 2]
-            vx = vel[i, 0] + w1 * ciz - w2 * ciy - wall_vel_now[w, 0]
-            vy = vel[i, 1] + w2 * cix - w0 * ciz - wall_vel_now[w, 1]
-            vz = vel[i, 2] + w0 * ciy - w1 * cix - wall_vel_now[w, 2]
-            cfx, cfy, cfz, mx, my, mz = contact_force(
-                nlaw, rlaw if WITH_ROLLING else 0, whist, u, nx, ny, nz, cand_q[u, 6],
-                vx, vy, vz, w0, w1, w2, cpw, ti, w, dt)
-            cand_f[u, 0] = cfx
-            cand_f[u, 1] = cfy
-            cand_f[u, 2] = cfz
+            cfx, cfy, cfz, ctx, cty, ctz = wall_force(
+                nlaw, rlaw if WITH_ROLLING else 0, whist, u, nx, ny, nz, cand_q[u, 6], vel,
+                angvel, i, cand_q[u, 0] - px, cand_q[u, 1] - py, cand_q[u, 2] - pz,
+                wall_vel_now, face_wall[wcol[u]], cpw, ti, dt, cand_f)
             fx += cfx
             fy += cfy
             fz += cfz
-            tx += ciy * cfz - ciz * cfy + mx
-            ty += ciz * cfx - cix * cfz + my
-            tz += cix * cfy - ciy * cfx + mz
+            tx += ctx
+            ty += cty
+            tz += ctz
             nc += 1
-        force[i, 0] = fx
-        force[i, 1] = fy
-        force[i, 2] = fz
-        torque[i, 0] = tx
-        torque[i, 1] = ty
-        torque[i, 2] = tz
-        ncontact[i] = nc
+        store_and_kick(force, torque, ncontact, vel, inv_mass, g, i, fx, fy, fz, tx, ty, tz, nc,
+                       hdt, kick)
         if kick:
-            im = inv_mass[i]
-            vel[i, 0] += (fx * im + g[0]) * hdt
-            vel[i, 1] += (fy * im + g[1]) * hdt
-            vel[i, 2] += (fz * im + g[2]) * hdt
             angular_kick(angvel, tx, ty, tz, inv_inertia, rot, i, hdt)
 
 
