@@ -196,3 +196,37 @@ def store_and_kick(force, torque, ncontact, vel, inv_mass, g, i, fx, fy, fz, tx,
         vel[i, 0] += (fx * im + g[0]) * hdt
         vel[i, 1] += (fy * im + g[1]) * hdt
         vel[i, 2] += (fz * im + g[2]) * hdt
+
+
+@nb.njit(inline="always", **JIT)
+def gather(buf, i):
+    """Sum particle i's force and torque over the per-thread buffers and clear them."""
+    fx = fy = fz = tx = ty = tz = 0.0
+    for t in range(buf.shape[0]):
+        fx += buf[t, i, 0]
+        fy += buf[t, i, 1]
+        fz += buf[t, i, 2]
+        tx += buf[t, i, 3]
+        ty += buf[t, i, 4]
+        tz += buf[t, i, 5]
+        for c in range(6):
+            buf[t, i, c] = 0.0
+    return fx, fy, fz, tx, ty, tz
+
+
+@nb.njit(inline="always", **JIT)
+def add_pair(buf, tid, i, j, fx, fy, fz, mx, my, mz, cix, ciy, ciz, cjx, cjy, cjz):
+    """Add a pair contact's force (on i; j takes its opposite) and its torques about each
+    centre (arms ci, cj from the centres to the contact point) to thread tid's buffer."""
+    buf[tid, i, 0] += fx
+    buf[tid, i, 1] += fy
+    buf[tid, i, 2] += fz
+    buf[tid, i, 3] += ciy * fz - ciz * fy + mx
+    buf[tid, i, 4] += ciz * fx - cix * fz + my
+    buf[tid, i, 5] += cix * fy - ciy * fx + mz
+    buf[tid, j, 0] -= fx
+    buf[tid, j, 1] -= fy
+    buf[tid, j, 2] -= fz
+    buf[tid, j, 3] -= (cjy * fz - cjz * fy) + mx
+    buf[tid, j, 4] -= (cjz * fx - cjx * fz) + my
+    buf[tid, j, 5] -= (cjx * fy - cjy * fx) + mz

@@ -16,8 +16,8 @@ import numpy as np
 from dem.engine._geometry import (EDGE_AB, FACE, VERTEX_A, closest_point_triangle,
                                   quat_integrate)
 from dem.engine._jit import JIT, variant
-from dem.engine._laws import (N_HISTORY, N_HISTORY_ROLLING, contact_force, store_and_kick,
-                              wall_force)
+from dem.engine._laws import (N_HISTORY, N_HISTORY_ROLLING, add_pair, contact_force,
+                              gather, store_and_kick, wall_force)
 from dem.engine._neighbors import build_pairs, build_wall_candidates
 from dem.engine._polyforces import (N_WARM, _pair_forces_poly_p, _pair_forces_poly_pr,
                                     _pair_forces_poly_s, _pair_forces_poly_sr,
@@ -151,18 +151,7 @@ def _pair_forces(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw, rla
                 fx, fy, fz, mx, my, mz = contact_force(
                     nlaw, rlaw if WITH_ROLLING else 0, hist, k, nx, ny, nz, delta, vx, vy, vz,
                     wi0 - wj0, wi1 - wj1, wi2 - wj2, cp, tmpl[i], tmpl[j], dt)
-                buf[tid, i, 0] += fx
-                buf[tid, i, 1] += fy
-                buf[tid, i, 2] += fz
-                buf[tid, i, 3] += ciy * fz - ciz * fy + mx
-                buf[tid, i, 4] += ciz * fx - cix * fz + my
-                buf[tid, i, 5] += cix * fy - ciy * fx + mz
-                buf[tid, j, 0] -= fx
-                buf[tid, j, 1] -= fy
-                buf[tid, j, 2] -= fz
-                buf[tid, j, 3] -= (cjy * fz - cjz * fy) + mx
-                buf[tid, j, 4] -= (cjz * fx - cjx * fz) + my
-                buf[tid, j, 5] -= (cjx * fy - cjy * fx) + mz
+                add_pair(buf, tid, i, j, fx, fy, fz, mx, my, mz, cix, ciy, ciz, cjx, cjy, cjz)
 
 
 @nb.njit(**JIT)
@@ -188,22 +177,8 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
     for i in nb.prange(pos.shape[0]):
         if active[i] != 1:
             continue
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
+        fx, fy, fz, tx, ty, tz = gather(buf, i)
         nc = 0
-        for t in range(buf.shape[0]):
-            fx += buf[t, i, 0]
-            fy += buf[t, i, 1]
-            fz += buf[t, i, 2]
-            tx += buf[t, i, 3]
-            ty += buf[t, i, 4]
-            tz += buf[t, i, 5]
-            for c in range(6):
-                buf[t, i, c] = 0.0
         # ---- walls: closest features, then one contact per touched feature
         a0 = wrow[i]
         a1 = wrow[i + 1]
