@@ -752,6 +752,16 @@ def pair_contact(ws, sc, mark, stack, VA, offA, cntA, adjpA, adjA, PA, poffA, pc
     return code, nx, ny, nz, delta, cx, cy, cz, ka, kb
 
 
+@nb.njit(inline="always", **JIT)
+def _one_point_simplex(H, hk, hc, ka):
+    """Keep (A's support vertex, the triangle's first vertex) as the warm start: the next
+    plane test climbs from ka, and a GJK call starts from that point."""
+    H[hk, hc] = ka + 1.0
+    H[hk, hc + 1] = 1.0
+    for q in range(2, 8):
+        H[hk, hc + q] = 0.0
+
+
 @nb.njit(**JIT)
 def wall_contact(ws, sc, mark, stack, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
                  ra, T, ident, fnx, fny, fnz, e1x, e1y, e1z, e2x, e2y, e2z, d00, d01, d11,
@@ -777,11 +787,8 @@ def wall_contact(ws, sc, mark, stack, VA, offA, cntA, adjpA, adjA, RA, ia, oax, 
     apx, apy, apz = sx - T[0, 0], sy - T[0, 1], sz - T[0, 2]
     h = mx * apx + my * apy + mz * apz
     if h >= ra:  # delta < 0: minus the gap to the plane
+        _one_point_simplex(H, hk, hc, ka)
         return NO_CONTACT, 0.0, 0.0, 0.0, ra - h, 0.0, 0.0, 0.0, ka, False, side
-    H[hk, hc] = ka + 1.0  # the next step's hill-climbing start (a one-point simplex)
-    H[hk, hc + 1] = 1.0
-    for q in range(2, 8):
-        H[hk, hc + q] = 0.0
     d20 = apx * e1x + apy * e1y + apz * e1z
     d21 = apx * e2x + apy * e2y + apz * e2z
     bv = (d11 * d20 - d01 * d21) * inv_den
@@ -807,6 +814,7 @@ def wall_contact(ws, sc, mark, stack, VA, offA, cntA, adjpA, adjA, RA, ia, oax, 
                                           False, nx, ny, nz, delta, sx, sy, sz, sx, sy, sz,
                                           cx, cy, cz)
             return CONTACT, nx, ny, nz, delta, cx, cy, cz, ka, False, side
+    _one_point_simplex(H, hk, hc, ka)
     code = DEEP if h < 0.0 else CONTACT
     nx, ny, nz = -mx, -my, -mz
     delta = ra - h
