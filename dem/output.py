@@ -5,7 +5,9 @@ can hold, initial ones first, then inlet-fed ones in insertion order of
 their schedule), ``xyz``, ``quaternion`` (w, x, y, z), ``wall``; walls are
 stored as their t = 0 mesh (``wall_vertices``, ``wall_faces``) plus their
 displacement over time. A particle not yet inserted, or removed after leaving
-the domain, is NaN in that frame. Units are in each variable's ``attrs``.
+the domain, is NaN in that frame. Polyhedral runs add the templates' body-frame
+hulls (``shape_vertices``, ``shape_faces``, dimension ``template``). Units are
+in each variable's ``attrs``.
 """
 
 from __future__ import annotations
@@ -30,8 +32,15 @@ def run_dataset(*, time: np.ndarray, position: np.ndarray, velocity: np.ndarray,
                 removed_at: np.ndarray, wall_names: list[str], wall_vertices: np.ndarray,
                 wall_faces: np.ndarray, wall_of_face: np.ndarray, wall_force: np.ndarray,
                 wall_displacement: np.ndarray, variables: tuple[str, ...],
-                attrs: Mapping[str, Any]) -> xr.Dataset:
-    """Assemble the raw-run Dataset (see the module docstring for its layout)."""
+                attrs: Mapping[str, Any],
+                shapes: list[tuple[np.ndarray, np.ndarray] | None] | None = None
+                ) -> xr.Dataset:
+    """Assemble the raw-run Dataset (see the module docstring for its layout).
+
+    ``shapes`` gives, per template index, a polyhedron's body-frame hull
+    (vertices [m], triangles) or None for a sphere; stored NaN/-1 padded as
+    ``shape_vertices`` and ``shape_faces`` when any template is a polyhedron.
+    """
     coords = {
         "time": ("time", np.asarray(time, float), {"units": "s"}),
         "particle": np.arange(len(radius)),
@@ -72,6 +81,19 @@ def run_dataset(*, time: np.ndarray, position: np.ndarray, velocity: np.ndarray,
                        {"units": "N", "long_name": "force of the particles on the wall"}),
         "wall_displacement": (("time", "wall", "xyz"), wall_displacement, {"units": "m"}),
     })
+    if shapes is not None and any(sh is not None for sh in shapes):
+        nv = max(len(sh[0]) for sh in shapes if sh is not None)
+        nf = max(len(sh[1]) for sh in shapes if sh is not None)
+        sv = np.full((len(shapes), nv, 3), np.nan)
+        sf = np.full((len(shapes), nf, 3), -1, np.int64)
+        for t, sh in enumerate(shapes):
+            if sh is not None:
+                sv[t, :len(sh[0])] = sh[0]
+                sf[t, :len(sh[1])] = sh[1]
+        data["shape_vertices"] = (("template", "shape_vertex", "xyz"), sv, {
+            "units": "m", "long_name": "polyhedron hull vertices in the body frame (NaN: none)"})
+        data["shape_faces"] = (("template", "shape_face", "corner"), sf, {
+            "units": "1", "long_name": "polyhedron hull triangles (-1: none)"})
     ds = xr.Dataset(data, coords=coords)
     ds.attrs.update({"schema_version": SCHEMA_VERSION, "package_version": PACKAGE_VERSION})
     ds.attrs.update({k: v for k, v in attrs.items()})

@@ -26,7 +26,7 @@ import numpy as np
 from dem._validate import check_points, check_real, param_error
 from dem.scene import ParticleTemplate
 
-__all__ = ["Polyhedron", "mass_properties"]
+__all__ = ["Polyhedron", "mass_properties", "rotation_matrix"]
 
 #: default rounding radius as a fraction of the smallest principal extent
 DEFAULT_ROUNDING = 0.05
@@ -90,6 +90,14 @@ def _merge_clusters(points: np.ndarray, tol: float) -> np.ndarray:
     sums = np.zeros((k, 3))
     np.add.at(sums, label, points)
     return sums / np.bincount(label, minlength=k)[:, None]
+
+
+def rotation_matrix(q: Any) -> np.ndarray:
+    """World-from-body rotation matrix of the quaternion q = (w, x, y, z) (normalised here)."""
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _rotation_to_quaternion(R: np.ndarray) -> np.ndarray:
@@ -286,11 +294,7 @@ class Polyhedron(ParticleTemplate):
     def world_vertices(self, position: Any, orientation: Any = (1.0, 0.0, 0.0, 0.0)
                        ) -> np.ndarray:
         """Hull vertices [m] of a particle at ``position`` with ``orientation`` (w, x, y, z)."""
-        w, x, y, z = np.asarray(orientation, float) / np.linalg.norm(orientation)
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-        return self.vertices @ R.T + np.asarray(position, float)
+        return self.vertices @ rotation_matrix(orientation).T + np.asarray(position, float)
 
     def __repr__(self) -> str:
         return (f"Polyhedron({len(self.vertices)} vertices, {len(self.faces)} triangles, "

@@ -11,9 +11,14 @@
   displacement, with cell data ``wall`` (index of the wall along the
   Dataset's ``wall`` dimension); not written for a run without walls;
 
-and ``{prefix}.pvd``, a collection that lists both series by simulated time
-[s] (``part="0"``: particles, ``part="1"``: walls). ``kkkk`` is the frame's
-index in the run's ``time`` dimension, zero-padded to at least 4 digits.
+* ``shapes_kkkk.vtu`` -- for runs with convex polyhedra that recorded
+  ``orientation``: every polyhedral particle present as its hull's triangles
+  placed at its position and orientation, with cell data ``id``;
+
+and ``{prefix}.pvd``, a collection that lists the series by simulated time
+[s] (``part="0"``: particles, ``part="1"``: walls, ``part="2"``: shapes).
+``kkkk`` is the frame's index in the run's ``time`` dimension, zero-padded to
+at least 4 digits.
 
 Viewing in ParaView
 -------------------
@@ -40,6 +45,7 @@ import xarray as xr
 
 from dem._validate import param_error
 from dem.output import SCHEMA_VERSION
+from dem.polyhedron import rotation_matrix
 
 __all__ = ["write_vtk"]
 
@@ -123,6 +129,7 @@ def write_vtk(run: xr.Dataset, directory: str | os.PathLike, *, every: int = 1,
         for name in _PARTICLE_FRAME_VARIABLES if name in run}
 
     walls = _wall_mesh(run)
+    shapes = _shapes(run)
 
     entries: list[tuple[float, int, str]] = []
     for k in frames:
@@ -149,6 +156,29 @@ def write_vtk(run: xr.Dataset, directory: str | os.PathLike, *, every: int = 1,
             _write(out / name, mesh)
             entries.append((float(times[k]), 1, name))
 
+        if shapes is not None:
+            verts, faces, template, quat = shapes
+            pts, tris, owner = [], [], []
+            nbase = 0
+            for p in np.flatnonzero(keep):
+                t = template[p]
+                v = verts[t]
+                if v is None:
+                    continue
+                pts.append(v @ rotation_matrix(quat[k, p]).T + pos[p])
+                tris.append(faces[t] + nbase)
+                owner.append(np.full(len(faces[t]), ids[p]))
+                nbase += len(v)
+            if pts:
+                mesh = meshio.Mesh(np.vstack(pts), cells=[("triangle", np.vstack(tris))],
+                                   cell_data={"id": [np.concatenate(owner)]})
+            else:
+                mesh = meshio.Mesh(np.zeros((0, 3)), cells=[("triangle",
+                                                             np.zeros((0, 3), np.int64))])
+            name = f"shapes_{k:0{width}d}.vtu"
+            _write(out / name, mesh)
+            entries.append((float(times[k]), 2, name))
+
     pvd = out / f"{prefix}.pvd"
     _write_pvd(pvd, entries)
     return pvd
@@ -157,6 +187,22 @@ def write_vtk(run: xr.Dataset, directory: str | os.PathLike, *, every: int = 1,
 def _values(run: xr.Dataset, name: str, dims: tuple[str, ...]) -> np.ndarray:
     """``run[name]`` as a NumPy array with its dimensions in the order ``dims``."""
     return np.asarray(run[name].transpose(*dims).values)
+
+
+def _shapes(run: xr.Dataset):
+    """Per template its hull (vertices [m], triangles) or None, the particles' templates and
+    orientations; None for a run without polyhedra or without recorded orientations."""
+    if "shape_vertices" not in run or "orientation" not in run:
+        return None
+    sv = _values(run, "shape_vertices", ("template", "shape_vertex", "xyz"))
+    sf = _values(run, "shape_faces", ("template", "shape_face", "corner"))
+    verts, faces = [], []
+    for t in range(sv.shape[0]):
+        nv = int(np.isfinite(sv[t, :, 0]).sum())
+        verts.append(sv[t, :nv] if nv else None)
+        faces.append(sf[t][sf[t, :, 0] >= 0])
+    return (verts, faces, np.asarray(run["template"].values, np.int64),
+            _values(run, "orientation", ("time", "particle", "quaternion")))
 
 
 def _wall_mesh(run: xr.Dataset):

@@ -146,3 +146,30 @@ def test_errors(run_ds, tmp_path):
     with pytest.raises(ValueError, match="'position'"):
         write_vtk(run_ds.drop_vars("position"), tmp_path)
     assert not list(tmp_path.iterdir())
+
+
+def test_polyhedral_particles_are_written_as_their_hulls(tmp_path):
+    """A run with two cubes writes each present cube's 12 triangles, placed where the run
+    put the particle: the written vertices equal the template's world vertices."""
+    import meshio
+    from numpy.testing import assert_allclose
+
+    pts = np.array([[x, y, z] for x in (-4e-3, 4e-3) for y in (-4e-3, 4e-3)
+                    for z in (-4e-3, 4e-3)])
+    cube = dem.Polyhedron(pts, "grain")
+    s = dem.Scene(materials=[dem.Material("grain", 1200.0, 1e7), dem.Material("st", 7800, 1e9)],
+                  interactions=[dem.Interaction("grain", "grain", 0.5, 0.5, 0.5),
+                                dem.Interaction("grain", "st", 0.5, 0.5, 0.5)],
+                  particles=[dem.Particles(cube, [[0, 0, 0.01], [0.02, 0, 0.006]],
+                                           angular_velocities=[[3.0, 1.0, 0], [0, 0, 2.0]])],
+                  walls=[dem.plane_wall("floor", "st", (0, 0, 0), (0, 0, 1), 0.1)],
+                  output=dem.Output(every=0.01))
+    run = dem.run(s, dem.RunSpec(duration=0.05, threads=1))
+    pvd = dem.write_vtk(run, tmp_path)
+    assert 'part="2" file="shapes_0005.vtu"' in pvd.read_text()
+    mesh = meshio.read(tmp_path / "shapes_0005.vtu")
+    assert mesh.cells_dict["triangle"].shape == (24, 3)
+    placed = np.vstack([cube.world_vertices(run.position[5, p].values,
+                                            run.orientation[5, p].values) for p in range(2)])
+    assert_allclose(mesh.points, placed, atol=1e-12)
+    assert sorted(set(mesh.cell_data["id"][0])) == [0, 1]

@@ -117,4 +117,6 @@ class NumbaBackend:
             removed_at=a["removed_at"], wall_names=prep.wall_names,
             wall_vertices=a["verts0"], wall_faces=a["faces"], wall_of_face=a["face_wall"],
             wall_force=a["rec_wf"][fr], wall_displacement=a["rec_wd"][fr],
-            variables=scene.output.variables, attrs=attrs)
+            variables=scene.output.variables, attrs=attrs,
+            shapes=[(t.vertices, t.faces) if t.kind == "polyhedron" else None
+                    for t in prep.templates])
