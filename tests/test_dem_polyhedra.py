@@ -66,9 +66,9 @@ def test_principal_frame_of_a_rotated_box():
 def test_rounded_volume_of_a_box_matches_steiner():
     a, r = 0.01, 0.0005
     p = Polyhedron(box_points(a, a, a), "m", rounding_radius=r)
-    # the box minus its 12 edge and 8 corner deficits
-    expected = a**3 - 12 * a * (1 - math.pi / 4) * r**2 - 8 * (1 - math.pi / 6) * r**3 \
-        + 12 * 2 * r * (1 - math.pi / 4) * r**2  # edges were counted over the full length
+    # the box minus the deficits of its 12 rounded edges (length a - 2r) and 8 corners
+    expected = a**3 - 12 * (a - 2 * r) * (1 - math.pi / 4) * r**2 \
+        - 8 * (1 - math.pi / 6) * r**3
     assert_allclose(p.rounded_volume, expected, rtol=1e-9)
     assert_allclose(p.core_vertices.max(0), a / 2 - r, rtol=1e-12)
     assert p.bounding_radius == pytest.approx(math.sqrt(3) * (a / 2 - r) + r)

@@ -180,6 +180,17 @@ def wall_force(normal_law, rolling_law, whist, u, nx, ny, nz, delta, vel, angvel
 
 
 @nb.njit(inline="always", **JIT)
+def drop_wall_contact(whist, cand_f, u, ncols):
+    """Wall candidate ``u`` does not push: forget its first ``ncols`` history columns and
+    record no force on the wall."""
+    for h in range(ncols):
+        whist[u, h] = 0.0
+    cand_f[u, 0] = 0.0
+    cand_f[u, 1] = 0.0
+    cand_f[u, 2] = 0.0
+
+
+@nb.njit(inline="always", **JIT)
 def store_and_kick(force, torque, ncontact, vel, inv_mass, g, i, fx, fy, fz, tx, ty, tz, nc,
                    hdt, kick):
     """Store particle i's force, torque and contact count; with ``kick`` also its second

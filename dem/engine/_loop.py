@@ -17,7 +17,8 @@ from dem.engine._geometry import (EDGE_AB, FACE, VERTEX_A, closest_point_triangl
                                   quat_integrate)
 from dem.engine._jit import JIT, variant
 from dem.engine._laws import (N_HISTORY, N_HISTORY_ROLLING, add_pair, contact_force,
-                              gather, store_and_kick, wall_force)
+                              drop_wall_contact, gather, store_and_kick,
+                              wall_force)
 from dem.engine._neighbors import build_pairs, build_wall_candidates
 from dem.engine._polyforces import (N_WARM, _pair_forces_poly_p, _pair_forces_poly_pr,
                                     _pair_forces_poly_s, _pair_forces_poly_sr,
@@ -249,11 +250,7 @@ def _particle_forces(pos, vel, angvel, force, torque, active, radius, inv_mass, 
                     if not keep:
                         break
             if not keep:
-                for h in range(whist.shape[1]):
-                    whist[u, h] = 0.0
-                cand_f[u, 0] = 0.0
-                cand_f[u, 1] = 0.0
-                cand_f[u, 2] = 0.0
+                drop_wall_contact(whist, cand_f, u, whist.shape[1])
                 continue
             f = wcol[u]
             dx = cand_q[u, 0] - px
@@ -500,7 +497,7 @@ _FORCES = _forces_sph
 
 def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at,
              radius, mass, inv_mass, inv_inertia, tmpl, cp, cpw,
-             shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, shp_box, face_plane,
+             shp_i, shp_v, shp_p, shp_adjp, shp_adj, shp_r, shp_box, face_plane,
              verts0, vert_wall, faces, face_wall, face_edge, edge_vert, face_geom,
              wall_vel, wall_t0, wall_t1,
              ins_particle, ins_time, ins_pos, ins_vel, ins_quat,
@@ -557,7 +554,7 @@ def run_loop(fpar, ipar, pos, vel, angvel, quat, active, inserted_at, removed_at
     npts = 4
     for t in range(shp_i.shape[0]):
         npts = max(npts, shp_i[t, 1] + shp_i[t, 3] + 4)
-    poly = (shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot,
+    poly = (shp_i, shp_v, shp_p, shp_adjp, shp_adj, shp_r, rot,
             np.zeros((nthreads, WS_SIZE)), np.zeros((nthreads, 7, npts if POLY else 1, 2)),
             np.zeros((nthreads, 3, 3)), ident, face_plane, np.zeros((nthreads, 2), np.int64),
             shp_box, np.zeros((nthreads, shp_v.shape[0] + 1), np.int64),

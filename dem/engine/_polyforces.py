@@ -5,12 +5,12 @@ force buffers, one history row per listed pair or particle-face candidate),
 with the contact geometry of :mod:`dem.engine._convex`. Every body is a
 sphero-polyhedron; a sphere is a one-vertex core. ``poly`` is the tuple
 
-``(shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri,
+``(shp_i, shp_v, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri,
 ident, face_plane, dstat, shp_box, mark, stack)``:
 
 - ``shp_i[t]`` = (vertex offset, count, edge offset, count, plane offset,
-  count) of template t into ``shp_v`` (core vertices, body frame [m]),
-  ``shp_e`` (edges, global vertex indices) and ``shp_p`` (planes n, h);
+  count) of template t into ``shp_v`` (core vertices, body frame [m]) and
+  ``shp_p`` (planes n, h); the edge count sizes the patch scratch;
   ``shp_adjp``/``shp_adj`` the vertex graph (CSR) for hill climbing;
   ``shp_r[t]`` the rounding radius [m];
 - ``rot[i]`` the particle's world-from-body rotation (row-major);
@@ -37,7 +37,8 @@ import math
 
 from dem.engine._convex import DEEP, NO_CONTACT, boxes_gap, pair_contact, wall_contact
 from dem.engine._jit import variant
-from dem.engine._laws import add_pair, contact_force, gather, store_and_kick, wall_force
+from dem.engine._laws import (add_pair, contact_force, drop_wall_contact, gather,
+                              store_and_kick, wall_force)
 
 WITH_ROLLING = True  # compile-time switch, overridden per kernel variant
 N_WARM = 13
@@ -51,7 +52,7 @@ def _pair_forces_poly(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw
     reset (the touch test sets it again while the bounding spheres overlap),
     so that ``pcontact`` counts real contacts for the output.
     """
-    shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri, ident, \
+    shp_i, shp_v, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri, ident, \
         face_plane, dstat, shp_box, mark, stack = poly
     hb = hist.shape[1] - N_WARM
     nchunk = 4 * buf.shape[0]
@@ -138,7 +139,7 @@ def _particle_forces_poly(pos, vel, angvel, force, torque, active, radius, inv_m
     A kept contact inherits the history of a dropped one of its group when it
     has none (a particle sliding across a triangle boundary keeps its spring).
     """
-    shp_i, shp_v, shp_e, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri, ident, \
+    shp_i, shp_v, shp_p, shp_adjp, shp_adj, shp_r, rot, ws, sc, tri, ident, \
         face_plane, dstat, shp_box, mark, stack = poly
     hb = whist.shape[1] - N_WARM
     hdt = 0.5 * dt
@@ -229,12 +230,8 @@ def _particle_forces_poly(pos, vel, angvel, force, torque, active, radius, inv_m
                             whist[v, h] = whist[u, h]
                     break
         for u in range(a0, a1):
-            if cand_kind[u] < 0:
-                for h in range(hb):
-                    whist[u, h] = 0.0
-                cand_f[u, 0] = 0.0
-                cand_f[u, 1] = 0.0
-                cand_f[u, 2] = 0.0
+            if cand_kind[u] < 0:  # the warm-start columns beyond hb are kept
+                drop_wall_contact(whist, cand_f, u, hb)
                 continue
             nx, ny, nz = cand_q[u, 3], cand_q[u, 4], cand_q[u, 5]
             whist[u, hb] = nx

@@ -228,7 +228,9 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         face_edge = np.zeros((0, 3), np.int64)
         face_geom = np.zeros((0, 13))
     out.wall_names = [w.name for w in scene.walls]
-    face_plane = coplanar_groups(verts, faces, face_wall, face_geom)
+    # coplanar groups serve the polyhedral kernels only
+    face_plane = (coplanar_groups(verts, faces, face_wall, face_geom) if polyhedral
+                  else np.zeros(len(faces), np.int64))
     shapes = shape_tables(templates)
     out.polyhedral = polyhedral
     cp, cpw = contact_tables(scene, templates)
@@ -274,8 +276,7 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         parallel = spec.threads > 1 or (polyhedral and n >= PARALLEL_MIN_PARTICLES)
     out.parallel = parallel
     # sphere orientations do not change the dynamics: integrate them only if recorded
-    orient = "orientation" in scene.output.variables or \
-        any(t.kind != "sphere" for t in templates)
+    orient = "orientation" in scene.output.variables or polyhedral
     moving = bool(np.any(np.linalg.norm(wall_vel, axis=1) > 0)) if nwall else False
     laws = scene.laws.resolve()
     fpar = np.array([dt, *g, *lo, *hi, cs, skin, max_speed, rmax + skin, gref,
@@ -414,7 +415,7 @@ def shape_tables(templates: list) -> dict:
     adjp = np.zeros(nv + 1, np.int64)
     adjp[1:] = np.cumsum([len(x) for x in nbr])
     adj = np.array([b for x in nbr for b in x], np.int64)
-    return dict(shp_i=np.array(rows, np.int64).reshape(-1, 6), shp_v=shp_v, shp_e=shp_e,
+    return dict(shp_i=np.array(rows, np.int64).reshape(-1, 6), shp_v=shp_v,
                 shp_p=np.ascontiguousarray(np.vstack(ps), float).reshape(-1, 4),
                 shp_adjp=adjp, shp_adj=adj, shp_r=np.array(rr, float),
                 shp_box=np.array(boxes, float).reshape(-1, 6))
