@@ -2,6 +2,8 @@
 
 Every design takes a factor space (a list of :class:`Factor`) and returns a
 Dataset with dimension ``run``; see ``doe._space`` for the schema.
+:func:`run_campaign` evaluates a design point by point (one netCDF file per
+run, resumable) and :func:`load_campaign` reads the results back.
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -14,6 +16,7 @@ except PackageNotFoundError:  # running from a source tree without install
 from ._space import SCHEMA_VERSION, Factor, FactorSpace, as_space, design_dataset
 from . import _accessor  # noqa: F401  (registers ds.graincal)
 from ._table import from_table
+from .campaign import CampaignError, load_campaign, run_campaign
 from .designs import (
     box_behnken,
     central_composite,
@@ -26,6 +29,7 @@ from .designs import (
 
 __all__ = [
     "SCHEMA_VERSION",
+    "CampaignError",
     "Factor",
     "FactorSpace",
     "as_space",
@@ -36,6 +40,8 @@ __all__ = [
     "from_table",
     "full_factorial",
     "latin_hypercube",
+    "load_campaign",
     "plackett_burman",
+    "run_campaign",
     "sweep",
 ]

@@ -1,0 +1,716 @@
+"""Run a design of experiments: one call of ``evaluate`` per design point.
+
+:func:`run_campaign` evaluates every run of a design Dataset (dimension
+``run``) through any ``concurrent.futures``-style executor or a Dask
+``Client``, writes each finished run at once to its own netCDF file, resumes
+a killed or interrupted campaign from those files, and returns the design
+merged with the responses. :func:`load_campaign` rebuilds the same Dataset
+from a results folder. See ``doe/README_campaign.md`` for usage and
+``doe._campaign_store`` for the folder layout.
+
+Where the files are written
+---------------------------
+Only the parent process (the one that calls :func:`run_campaign`) touches the
+results folder. Workers return each run's responses as an
+:class:`xarray.Dataset` and the parent writes ``run_NNNNN.nc`` under a
+temporary name and renames it atomically. Workers therefore need no access to
+the folder (Dask workers on other nodes of a cluster may not share it), a
+worker that dies cannot leave a partial file, and no two processes ever write
+the same folder. The cost: runs that finished in a worker but whose result has
+not yet reached the parent are lost if the parent itself is killed (at most
+the runs in flight).
+
+Failures
+--------
+An exception raised by ``evaluate`` is caught where it runs and recorded as
+status ``'failed'`` with its type, message and a short traceback; the other
+runs go on. When a worker process of a pool that run_campaign owns dies
+(segmentation fault, ``os._exit``, out-of-memory kill), the pool breaks and
+every run in flight with it: the pool is recreated, each of those runs is
+retried alone in a fresh one-worker pool (so the run that kills its worker is
+found and recorded as failed, and the others finish), and the remaining runs go
+back to a full pool. A pool that breaks three times in a row without returning
+a single run (e.g. ``evaluate`` cannot be imported in a fresh process) ends
+the dispatch: runs not started get no file and are done by the next call. An
+executor passed in by the caller is never recreated or shut down; if it breaks,
+the runs in flight are recorded as failed and the rest are left for the next
+call. Only ``evaluate`` hanging forever hangs the campaign (there is no
+timeout).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import multiprocessing
+import os
+import pickle
+import sys
+import time
+import traceback
+import warnings
+from collections import deque
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import xarray as xr
+from tqdm import tqdm
+
+from . import _campaign_store as store
+from ._campaign_store import CAMPAIGN_ATTRS, FAILED, MISSING, OK, CampaignError, param_error
+
+__all__ = ["CampaignError", "load_campaign", "run_campaign"]
+
+_WHERE = "run_campaign"
+_EXECUTOR_CHOICES = (
+    "None, 'serial', 'processes', 'threads', a positive int (number of worker processes), a "
+    "concurrent.futures.Executor or a dask.distributed Client"
+)
+#: A pool that breaks this many times in a row without returning a run ends the dispatch.
+_MAX_BREAKS_WITHOUT_PROGRESS = 3
+_TRACEBACK_FRAMES = 4
+_MAX_ERROR_CHARS = 4000
+
+Evaluate = Callable[[dict[str, float], int], xr.Dataset]
+
+
+def _package_version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+# --------------------------------------------------------------------------- worker side
+
+
+def _format_error(exc: BaseException) -> str:
+    """``Type: message`` and the last few frames of the traceback."""
+    head = f"{type(exc).__name__}: {exc}"
+    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__,
+                                            limit=-_TRACEBACK_FRAMES))
+    text = f"{head}\n{tb}" if exc.__traceback__ is not None else head
+    return text if len(text) <= _MAX_ERROR_CHARS else text[: _MAX_ERROR_CHARS - 3] + "..."
+
+
+def _evaluate_point(evaluate: Evaluate, point: dict[str, float], seed: int
+                    ) -> tuple[Any, float, str | None]:
+    """Run one design point where the executor puts it (a worker, or in process).
+
+    Returns ``(result, wall_time_s, error)``: the Dataset evaluate returned (loaded
+    into memory) and None, or None and the formatted exception it raised.
+    """
+    t0 = time.perf_counter()
+    try:
+        out = evaluate(dict(point), int(seed))
+        if isinstance(out, xr.Dataset):
+            out = out.load()
+        return out, time.perf_counter() - t0, None
+    except Exception as exc:  # recorded as a failed run; the campaign goes on
+        return None, time.perf_counter() - t0, _format_error(exc)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _is_dask_client(obj: object) -> bool:
+    return all(callable(getattr(obj, a, None)) for a in ("submit", "gather", "get_executor"))
+
+
+def _parse_executor(executor: object) -> tuple[str, Any]:
+    """-> (kind, arg): ('serial'|'threads'|'processes', n_workers) or ('given'|'dask', obj)."""
+    cpus = os.cpu_count() or 1
+    if executor is None:
+        return "default", cpus
+    if isinstance(executor, str):
+        if executor in ("serial", "threads", "processes"):
+            return executor, cpus
+        raise param_error("executor", _WHERE, _EXECUTOR_CHOICES, executor)
+    if isinstance(executor, (bool, np.bool_)):
+        raise param_error("executor", _WHERE, _EXECUTOR_CHOICES, executor, TypeError)
+    if isinstance(executor, (int, np.integer)):
+        if executor < 1:
+            raise param_error("executor", _WHERE, _EXECUTOR_CHOICES, executor)
+        return "processes", int(executor)
+    if isinstance(executor, cf.Executor):
+        return "given", executor
+    if _is_dask_client(executor):
+        return "dask", executor
+    raise param_error("executor", _WHERE, _EXECUTOR_CHOICES, executor, TypeError)
+
+
+def _defined_in_interactive_main(evaluate: object) -> bool:
+    """True if spawned workers cannot import ``evaluate`` (``__main__`` without a file)."""
+    target = evaluate
+    while hasattr(target, "func") and callable(target.func):  # functools.partial
+        target = target.func
+    if not hasattr(target, "__qualname__"):
+        target = type(target)
+    main = sys.modules.get("__main__")
+    return getattr(target, "__module__", None) == "__main__" and not getattr(main, "__file__", None)
+
+
+def _check_picklable(evaluate: object, how: str) -> None:
+    constraint = (
+        f"picklable to run with {how} (a function defined at module level in an importable "
+        "module, a functools.partial of one, or an instance of such a class with __call__; "
+        "lambdas and local functions are not, use executor='serial' or 'threads' for those)"
+    )
+    try:
+        pickle.dumps(evaluate)
+    except Exception:
+        raise param_error("evaluate", _WHERE, constraint, evaluate, TypeError) from None
+    if _defined_in_interactive_main(evaluate):
+        raise param_error(
+            "evaluate", _WHERE,
+            f"importable by the worker processes of {how}, but it is defined in an interactive "
+            "__main__ (a notebook, python -c or the REPL) that spawned workers cannot import; "
+            "move it into a module, or use executor='serial' or 'threads'",
+            evaluate, TypeError,
+        )
+
+
+def _check_attrs(attrs: object) -> dict[str, Any] | None:
+    if attrs is None:
+        return None
+    if not isinstance(attrs, Mapping):
+        raise param_error("attrs", _WHERE, "a mapping of str to values, or None", attrs, TypeError)
+    out = {}
+    for k, v in attrs.items():
+        if not isinstance(k, str) or not k:
+            raise param_error("attrs", _WHERE, "a mapping with non-empty str keys", k, TypeError)
+        if k in CAMPAIGN_ATTRS:
+            raise param_error(
+                "attrs", _WHERE, f"free of the keys run_campaign writes itself "
+                f"({sorted(CAMPAIGN_ATTRS)})", k,
+            )
+        out[k] = v
+    return out
+
+
+def _results_folder(results: object, where: str, create: bool) -> Path:
+    if not isinstance(results, (str, os.PathLike)):
+        raise param_error("results", where, "a path to a folder", results, TypeError)
+    folder = Path(results)
+    if folder.exists() and not folder.is_dir():
+        raise param_error("results", where, "a folder, not a file", str(folder))
+    if create:
+        folder.mkdir(parents=True, exist_ok=True)
+    elif not folder.is_dir():
+        raise FileNotFoundError(f"The campaign folder {folder} does not exist.")
+    return folder
+
+
+# --------------------------------------------------------------------------- recording
+
+
+class _Recorder:
+    """Turns what a worker returned into a run file (in the parent), and counts."""
+
+    def __init__(self, folder: Path, design: xr.Dataset, points: store.DesignPoints,
+                 seed: int, fp: str, bar: tqdm) -> None:
+        self.folder = folder
+        self.points = points
+        self.seed = seed
+        self.fp = fp
+        self.bar = bar
+        self.factor_attrs = {f: dict(design[f].attrs) for f in points.factors}
+        self.reserved = set(points.factors) | set(store.RUN_INFO) | {"run"}
+        self.counts = {OK: 0, FAILED: 0, "other": 0}
+        self.returned = 0  # outcomes that came back from an executor (the pool works)
+
+    def _validate(self, out: object) -> tuple[xr.Dataset | None, str | None]:
+        if not isinstance(out, xr.Dataset):
+            return None, (
+                f"TypeError: evaluate returned {type(out).__name__}, not an xarray.Dataset; "
+                "return the responses as e.g. xr.Dataset({'aor_deg': ((), 31.2)})."
+            )
+        clash = sorted((set(out.variables) | set(out.dims)) & self.reserved)
+        if clash:
+            return None, (
+                f"ValueError: evaluate returned variable(s) or dimension(s) {clash}, names that "
+                f"run_campaign reserves for the factors and the per-run information "
+                f"({sorted(self.reserved)}); rename them."
+            )
+        return out, None
+
+    def record(self, i: int, outcome: tuple[Any, float, str | None]) -> str:
+        out, wall, error = outcome
+        responses = None
+        eval_attrs: dict[str, Any] = {}
+        status, reason = FAILED, ""
+        if error is None:
+            responses, error = self._validate(out)
+        if error is None:
+            eval_attrs = dict(responses.attrs)
+            status = str(eval_attrs.pop("status", OK) or OK).strip() or OK
+            reason = str(eval_attrs.pop("status_reason", "") or "")
+            if status == MISSING:
+                error = ("ValueError: evaluate returned the status 'missing', which run_campaign "
+                         "reserves for runs not done")
+                status, responses = FAILED, None
+            elif status == FAILED:
+                error = f"evaluate reported status 'failed': {reason}"
+        if error is not None and not reason:
+            reason = error.splitlines()[0]
+        return self._write(i, responses, status, reason, error or "", wall, eval_attrs)
+
+    def fail(self, i: int, error: str) -> str:
+        return self._write(i, None, FAILED, error.splitlines()[0], error, math.nan, {})
+
+    def _write(self, i: int, responses: xr.Dataset | None, status: str, reason: str, error: str,
+               wall: float, eval_attrs: Mapping[str, Any]) -> str:
+        label = self.points.labels[i]
+        info = {
+            "status": status,
+            "status_reason": reason,
+            "error": error,
+            "wall_time_s": float(wall),
+            "seed": int(self.seed + label),
+            "package_version": _package_version(),
+        }
+        path = store.run_path(self.folder, label)
+        ds = store.run_dataset(self.points, i, self.factor_attrs, responses, info, eval_attrs,
+                               self.fp)
+        try:
+            store.atomic_netcdf(ds, path)
+        except Exception as exc:
+            if responses is None:
+                raise  # even a bare failure record cannot be written: the disk is the problem
+            msg = ("the responses returned by evaluate cannot be written to netCDF: "
+                   f"{_format_error(exc)}")
+            info.update(status=FAILED, status_reason=msg.splitlines()[0], error=msg)
+            status = FAILED
+            store.atomic_netcdf(
+                store.run_dataset(self.points, i, self.factor_attrs, None, info, eval_attrs,
+                                  self.fp),
+                path,
+            )
+        self.counts[status if status in (OK, FAILED) else "other"] += 1
+        self.bar.set_postfix(ok=self.counts[OK], failed=self.counts[FAILED],
+                             other=self.counts["other"], refresh=False)
+        self.bar.update(1)
+        return status
+
+
+# --------------------------------------------------------------------------- dispatch
+
+
+def _spawn_pool(n: int) -> cf.ProcessPoolExecutor:
+    return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _abandon(pool: cf.Executor) -> None:
+    """Stop a pool we own at once (on an interrupt): cancel queued runs, end its workers."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+
+
+def _run_serial(todo: list[int], evaluate: Evaluate, seeds: list[int], rec: _Recorder) -> None:
+    for i in todo:
+        rec.record(i, _evaluate_point(evaluate, rec.points.point(i), seeds[i]))
+
+
+def _drain(pool: cf.Executor, pending: deque, evaluate: Evaluate, seeds: list[int],
+           rec: _Recorder, window: int | None):
+    """Feed ``pending`` to ``pool`` (at most ``window`` in flight) until done or broken.
+
+    Returns ``(broken, killed, cancelled)``: the BrokenExecutor exception or None,
+    the runs in flight when it broke, and runs whose futures were cancelled.
+    """
+    in_flight: dict[cf.Future, int] = {}
+    broken: BaseException | None = None
+    killed: list[int] = []
+    cancelled: list[int] = []
+
+    def refill() -> None:
+        nonlocal broken
+        while broken is None and pending and (window is None or len(in_flight) < window):
+            i = pending[0]
+            try:
+                fut = pool.submit(_evaluate_point, evaluate, rec.points.point(i), seeds[i])
+            except cf.BrokenExecutor as exc:
+                broken = exc
+                return
+            pending.popleft()
+            in_flight[fut] = i
+
+    while True:
+        refill()
+        if not in_flight:
+            return broken, killed, cancelled
+        done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+        finished = []
+        for fut in done:
+            i = in_flight.pop(fut)
+            if fut.cancelled():
+                cancelled.append(i)
+                continue
+            exc = fut.exception()
+            if isinstance(exc, cf.BrokenExecutor):
+                broken = broken or exc
+                killed.append(i)
+            else:
+                finished.append((i, fut, exc))
+        refill()  # keep the workers busy while the parent writes the run files
+        for i, fut, exc in finished:
+            rec.returned += 1
+            if exc is None:
+                rec.record(i, fut.result())
+            else:  # lost on the way back (result not picklable, Dask KilledWorker, ...)
+                rec.fail(i, f"the run was lost on its way back from the executor: "
+                            f"{_format_error(exc)}")
+
+
+def _run_owned_pool(todo: list[int], evaluate: Evaluate, seeds: list[int], rec: _Recorder,
+                    kind: str, n_workers: int) -> str | None:
+    """Dispatch on pools we create (and recreate); returns why runs were left, or None."""
+    pending = deque(todo)
+    suspects: deque[int] = deque()
+    breaks = 0  # pool breaks since a run last came back
+    mark = rec.returned
+    reason = None
+
+    def broke() -> bool:
+        nonlocal breaks, mark
+        breaks = 1 if rec.returned > mark else breaks + 1
+        mark = rec.returned
+        return breaks >= _MAX_BREAKS_WITHOUT_PROGRESS
+
+    while pending or suspects:
+        alone = bool(suspects)
+        n = 1 if alone else min(n_workers, len(pending))
+        pool = (_spawn_pool(n) if kind == "processes"
+                else cf.ThreadPoolExecutor(max_workers=n, thread_name_prefix="graincal-run"))
+        queue = deque([suspects.popleft()]) if alone else pending
+        try:
+            broken, killed, cancelled = _drain(pool, queue, evaluate, seeds, rec, window=n)
+        except BaseException:
+            _abandon(pool)
+            raise
+        pool.shutdown(wait=True)
+        pending.extendleft(reversed(cancelled))
+        if broken is None:
+            continue
+        if alone:
+            (i,) = killed or queue
+            rec.fail(i, "the worker process died while evaluating this run "
+                        f"({type(broken).__name__}: {broken}), also when it was retried alone "
+                        "in a fresh process")
+        else:
+            suspects.extend(killed)
+        if broke():
+            reason = (f"the process pool broke {_MAX_BREAKS_WITHOUT_PROGRESS} times in a row "
+                      f"without returning a run (last: {type(broken).__name__}: {broken}); check "
+                      "that evaluate runs in a fresh Python process (spawned workers import it "
+                      "from its module)")
+            break
+    return reason
+
+
+def _run_given(todo: list[int], evaluate: Evaluate, seeds: list[int], rec: _Recorder,
+               executor: cf.Executor, window: int | None) -> str | None:
+    pending = deque(todo)
+    broken, killed, cancelled = _drain(executor, pending, evaluate, seeds, rec, window)
+    if broken is not None:
+        for i in killed:
+            rec.fail(i, f"the executor broke while this run was in flight "
+                        f"({type(broken).__name__}: {broken}); this run or another one in flight "
+                        "killed its worker")
+        return (f"the executor given as 'executor' broke ({type(broken).__name__}: {broken}); "
+                "run_campaign does not recreate an executor it was given (pass "
+                "executor='processes' to let it manage its own pool)")
+    if cancelled:
+        return "their futures were cancelled by the executor"
+    return None
+
+
+# --------------------------------------------------------------------------- public API
+
+
+def run_campaign(
+    design: xr.Dataset,
+    evaluate: Evaluate,
+    results: str | os.PathLike,
+    *,
+    executor: Any = None,
+    seed: int = 0,
+    progress: bool = True,
+    retry_failed: bool = False,
+    attrs: Mapping[str, Any] | None = None,
+) -> xr.Dataset:
+    """Evaluate every run of a design, one netCDF file per run, resumable.
+
+    Parameters
+    ----------
+    design : xarray.Dataset
+        A design with dimension ``run`` (from :mod:`doe` designs or
+        :func:`doe.from_table`). Its factors are the variables with attrs
+        ``role='factor'`` (or, if none has a role, every 1-D numeric variable
+        along ``run``), in natural units. Runs are labelled by the integer
+        ``run`` coordinate (1..n for doe designs; 0..n-1 without one).
+    evaluate : callable
+        ``evaluate(point, seed) -> xarray.Dataset``. ``point`` maps each factor
+        name to its natural value [factor units]; ``seed`` is ``seed + run
+        label``. The returned Dataset holds the responses (scalars such as
+        ``aor_deg`` [deg], or arrays with their own dims such as ``bin_count``
+        along ``bin``) with a ``units`` attr each. Its attrs may set
+        ``status`` (default ``'ok'``; any other value, e.g.
+        ``'no_discharge'``, records a non-response: the responses are kept as
+        returned, possibly NaN, and the run is not a failure) and
+        ``status_reason``; its other attrs (``backend``, ``preset``...) are
+        kept per run. Must be picklable for process pools (a module-level
+        function, a :func:`functools.partial` of one, or an object with
+        ``__call__``).
+    results : str or path
+        Campaign folder (created if needed): ``campaign.json`` (manifest),
+        ``design.nc``, ``run_NNNNN.nc`` per run and ``campaign.nc`` (combined).
+    executor : None, str, int, Executor or dask.distributed.Client
+        Where runs are evaluated: ``'serial'`` (in this process),
+        ``'processes'`` (a spawn-context process pool with
+        :func:`os.cpu_count` workers), ``'threads'``, an int (a process pool
+        with that many workers), any :class:`concurrent.futures.Executor`
+        (used as is, never shut down), or a Dask ``Client`` (through
+        ``client.get_executor(pure=False)``). None (default): ``'processes'``,
+        or ``'serial'`` when at most one run is left to do.
+    seed : int
+        Base seed (>= 0); run ``label`` gets ``seed + label``.
+    progress : bool
+        Show a tqdm bar (runs done, failed, ETA).
+    retry_failed : bool
+        Evaluate again the runs whose files record status ``'failed'``
+        (non-response statuses such as ``'no_discharge'`` are results, never
+        retried).
+    attrs : mapping, optional
+        Global attrs of the campaign (backend, rig, preset...), stored in the
+        manifest and the combined Dataset. A resumed campaign must pass the
+        same attrs or None (None takes the recorded ones).
+
+    Returns
+    -------
+    xarray.Dataset
+        The design with, along ``run``: every response (arrays padded with NaN
+        to the longest run; a dim whose coordinate differs between runs gets a
+        positional index and the per-run coordinate ``<dim>_values``), and the
+        per-run variables ``status``, ``status_reason``, ``error`` (``''`` if
+        none), ``wall_time_s`` [s], ``seed``, ``package_version`` and one per
+        evaluate attr. Global attrs: ``schema_version='graincal.campaign/1'``,
+        ``package_version``, ``campaign_fingerprint``, ``seed``, the caller's
+        ``attrs``, the design's attrs, and the counts ``n_runs``, ``n_ok``,
+        ``n_failed``, ``n_other`` (non-response statuses), ``n_missing`` with
+        ``missing_runs``. The same Dataset is written to ``campaign.nc``.
+
+    Raises
+    ------
+    CampaignError
+        ``results`` holds a different campaign (other factors, values, run
+        labels, base seed or attrs), or a run file of another campaign.
+    TypeError, ValueError
+        An invalid parameter (message in the project's template).
+
+    Notes
+    -----
+    Run files are written by this (the parent) process only, under a
+    temporary name and then renamed atomically; workers only return Datasets.
+    A run whose file exists and matches the design is never evaluated again,
+    so a killed campaign resumes by calling run_campaign again with the same
+    arguments. Use one process per results folder at a time.
+
+    Examples
+    --------
+    >>> import xarray as xr
+    >>> from doe import Factor, full_factorial, run_campaign
+    >>> def plane(point, seed):
+    ...     return xr.Dataset({"y": ((), 2 * point["a"] + point["b"], {"units": "1"})})
+    >>> design = full_factorial([Factor("a", 0, 1), Factor("b", 0, 1)])
+    >>> ds = run_campaign(design, plane, "results", executor="serial", progress=False)  # doctest: +SKIP
+    >>> ds["y"].values  # doctest: +SKIP
+    array([0., 2., 1., 3.])
+    """
+    points = store.design_points(design, _WHERE)
+    if not callable(evaluate):
+        raise param_error("evaluate", _WHERE, "a callable evaluate(point, seed) -> xarray.Dataset",
+                          evaluate, TypeError)
+    kind, arg = _parse_executor(executor)
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_)) or seed < 0:
+        raise param_error("seed", _WHERE, "an int >= 0", seed, TypeError if not isinstance(
+            seed, (int, np.integer)) else ValueError)
+    seed = int(seed)
+    for name, value in (("progress", progress), ("retry_failed", retry_failed)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise param_error(name, _WHERE, "a bool", value, TypeError)
+    caller_attrs = _check_attrs(attrs)
+    if (kind == "processes" or (kind == "default" and len(points.labels) > 1)
+            or (kind == "given" and isinstance(arg, cf.ProcessPoolExecutor))):
+        _check_picklable(evaluate, "a process pool" if kind != "default"
+                         else "the default executor (a process pool)")
+    folder = _results_folder(results, _WHERE, create=True)
+    fp = store.fingerprint(points, seed)
+    version = _package_version()
+
+    # The campaign this folder holds: refuse any other.
+    manifest = store.read_manifest(folder)
+    files = store.run_files(folder)
+    if manifest is None and files:
+        label, path = min(files.items())
+        ds0 = store.read_run(path)
+        stored = None if ds0 is None else ds0.attrs.get("campaign_fingerprint")
+        if stored != fp:
+            raise CampaignError(
+                f"The results folder {folder} has run files but no {store.MANIFEST}, and "
+                f"{path.name} belongs to another campaign (fingerprint {stored!r}, this design and "
+                f"seed give {fp!r}). Use a new results folder; run_campaign never mixes campaigns."
+            )
+    if manifest is not None:
+        diffs = store.manifest_differences(manifest, points, seed)
+        recorded = manifest.get("attrs", {})
+        if caller_attrs is None:
+            caller_attrs = dict(recorded)
+        elif store.json_safe(caller_attrs) != recorded:
+            keys = sorted(k for k in set(recorded) | set(caller_attrs)
+                          if store.json_safe(caller_attrs.get(k)) != recorded.get(k))
+            diffs.append(f"attrs {keys}: {({k: recorded.get(k) for k in keys})} in the folder, "
+                         f"{({k: caller_attrs.get(k) for k in keys})} in this call")
+        if diffs:
+            raise CampaignError(
+                f"The results folder {folder} holds a different campaign: " + "; ".join(diffs)
+                + ". Use a new results folder for this campaign (or pass attrs=None to resume "
+                "with the recorded attrs); run_campaign never mixes campaigns."
+            )
+    caller_attrs = caller_attrs or {}
+    store.remove_stale_temporaries(folder)
+    if manifest is None or manifest.get("fingerprint") != fp:
+        store.write_manifest(folder, points, seed, fp, caller_attrs, version)
+    clean = store.clean_design(design)
+    store.atomic_netcdf(clean, folder / store.DESIGN_FILE)
+
+    # What is done, what is left.
+    extra = sorted(set(files) - set(points.labels))
+    if extra:
+        raise CampaignError(
+            f"The results folder {folder} has run files for runs {extra[:10]} that the design "
+            "does not have. Use a new results folder; run_campaign never mixes campaigns."
+        )
+    todo: list[int] = []
+    for i, label in enumerate(points.labels):
+        path = files.get(label)
+        ds = None if path is None else store.read_run(path)
+        if ds is not None:
+            store.check_run(ds, path, points, i, fp)
+            if not (retry_failed and ds.attrs.get("status") == FAILED):
+                continue
+        todo.append(i)
+
+    seeds = [seed + label for label in points.labels]
+    left_reason = None
+    if todo:
+        if kind == "default":
+            kind = "serial" if len(todo) <= 1 else "processes"
+        bar = tqdm(total=len(todo), desc="campaign", unit="run", disable=not progress,
+                   dynamic_ncols=True)
+        rec = _Recorder(folder, clean, points, seed, fp, bar)
+        try:
+            if kind == "serial":
+                _run_serial(todo, evaluate, seeds, rec)
+            elif kind in ("processes", "threads"):
+                left_reason = _run_owned_pool(todo, evaluate, seeds, rec, kind, arg)
+            elif kind == "given":
+                left_reason = _run_given(todo, evaluate, seeds, rec, arg,
+                                         getattr(arg, "_max_workers", None))
+            else:  # dask
+                client_executor = arg.get_executor(pure=False)
+                try:
+                    left_reason = _run_given(todo, evaluate, seeds, rec, client_executor, None)
+                finally:
+                    client_executor.shutdown(wait=False)
+        finally:
+            bar.close()
+
+    out = _load(folder, clean, points, seed, fp, caller_attrs, version)
+    if out.attrs["n_missing"]:
+        warnings.warn(
+            f"{out.attrs['n_missing']} runs of the campaign in {folder} were not evaluated "
+            f"(runs {_short(out.attrs['missing_runs'])}): {left_reason or 'unknown reason'}. "
+            "Their status is 'missing'; call run_campaign again with the same design and folder "
+            "to evaluate them.",
+            stacklevel=2,
+        )
+    store.atomic_netcdf(out, folder / store.COMBINED_FILE)
+    return out
+
+
+def _short(labels: np.ndarray, n: int = 10) -> str:
+    labels = [int(x) for x in np.ravel(labels)]
+    return ", ".join(map(str, labels[:n])) + (f" and {len(labels) - n} more" if len(labels) > n else "")
+
+
+def _load(folder: Path, design: xr.Dataset, points: store.DesignPoints, seed: int, fp: str,
+          caller_attrs: Mapping[str, Any], version: str) -> xr.Dataset:
+    files = store.run_files(folder)
+    runs = []
+    for i, label in enumerate(points.labels):
+        ds = None if label not in files else store.read_run(files[label])
+        if ds is not None:
+            store.check_run(ds, files[label], points, i, fp)
+        runs.append(ds)
+    return store.assemble(design, points, runs, seed, fp, caller_attrs, version)
+
+
+def load_campaign(results: str | os.PathLike) -> xr.Dataset:
+    """Rebuild the combined campaign Dataset from a results folder.
+
+    Reads ``design.nc``, ``campaign.json`` and every ``run_NNNNN.nc`` (not
+    ``campaign.nc``, which a killed campaign may not have written), so it works
+    on a campaign that is finished, interrupted or still running elsewhere.
+
+    Parameters
+    ----------
+    results : str or path
+        A folder written by :func:`run_campaign`.
+
+    Returns
+    -------
+    xarray.Dataset
+        What :func:`run_campaign` returns for the runs done so far; runs
+        without a file have status ``'missing'`` and NaN responses, and are
+        listed in ``attrs['missing_runs']`` (``attrs['n_missing']`` of them).
+        A warning names them.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``results`` does not exist.
+    CampaignError
+        ``results`` is not a campaign folder, or a run file in it belongs to
+        another campaign.
+    """
+    where = "load_campaign"
+    folder = _results_folder(results, where, create=False)
+    manifest = store.read_manifest(folder)
+    if manifest is None or not (folder / store.DESIGN_FILE).exists():
+        raise CampaignError(
+            f"The folder {folder} is not a campaign folder: it lacks "
+            f"{store.MANIFEST if manifest is None else store.DESIGN_FILE}. Give the folder passed "
+            "as 'results' to run_campaign."
+        )
+    design = xr.load_dataset(folder / store.DESIGN_FILE)
+    points = store.design_points(design, where)
+    seed = int(manifest.get("seed", 0))
+    fp = store.fingerprint(points, seed)
+    if fp != manifest.get("fingerprint"):
+        raise CampaignError(
+            f"The design.nc in {folder} does not match its {store.MANIFEST} (fingerprint {fp!r} "
+            f"against {manifest.get('fingerprint')!r}); the folder has been edited by hand."
+        )
+    out = _load(folder, design, points, seed, fp, manifest.get("attrs", {}), _package_version())
+    if out.attrs["n_missing"]:
+        warnings.warn(
+            f"{out.attrs['n_missing']} of {out.attrs['n_runs']} runs of the campaign in {folder} "
+            f"have no run file yet (runs {_short(out.attrs['missing_runs'])}); their status is "
+            "'missing'. Call run_campaign with the same design and folder to evaluate them.",
+            stacklevel=2,
+        )
+    return out
