@@ -13,7 +13,12 @@ spring (loading and unloading; m the reduced mass; for the spring-dashpot,
 2 sqrt(m / k) (sqrt(1 + zeta^2) - zeta) with zeta its damping ratio), the tangential spring
 (m the reduced mass at the contact point, which for free spheres is 2/7 of
 the reduced mass) and the rolling spring (m the reduced moment of inertia).
-A run's step must not exceed ``safe_fraction * t_crit``.
+For a non-spherical body (a convex polyhedron) the normal force does not
+pass through the centre: a contact up to a bounding radius away turns the
+body, so its normal springs also act on the reduced mass at the contact
+point, like the tangential one. (A flat kernel rocking on an edge: without
+this term, runs with a tangential stiffness ratio of 0.3 blew up at 0.2 of
+the computed step.) A run's step must not exceed ``safe_fraction * t_crit``.
 """
 
 from __future__ import annotations
@@ -50,6 +55,13 @@ def _templates(scene: Scene) -> list[ParticleTemplate]:
     return list(seen.values())
 
 
+def _rocks(t: ParticleTemplate) -> bool:
+    """Whether a normal contact force can miss the body's centre (not a sphere)."""
+    from dem.scene import Sphere
+
+    return not isinstance(t, Sphere)
+
+
 def _reduced(a: float, b: float) -> float:
     """a b / (a + b), with infinite members (fixed rotation) handled."""
     if math.isinf(a):
@@ -74,14 +86,16 @@ def critical_time_step(scene: Scene) -> TimeStepInfo:
         return m, inertia, k, t.bounding_radius
 
     def consider(label: str, k_nl: float, e: float, m_eff: float, m_t: float,
-                 i_eff: float, r_eff: float, mu_r: float, kt_ratio: float) -> None:
+                 i_eff: float, r_eff: float, mu_r: float, kt_ratio: float,
+                 rocking: bool = False) -> None:
         nonlocal best
+        m_n = m_t if rocking else m_eff
         if laws["normal"].key == "hysteretic_linear_spring":
-            springs = [(k_nl, m_eff, "loading"), (k_nl / e**2, m_eff, "unloading")]
+            springs = [(k_nl, m_n, "loading"), (k_nl / e**2, m_n, "unloading")]
         else:  # a damped spring is less stable: the limit shrinks by sqrt(1 + z^2) - z
             zeta = -math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2)
             damping = math.sqrt(1 + zeta**2) - zeta
-            springs = [(k_nl / damping**2, m_eff, "damped normal")]
+            springs = [(k_nl / damping**2, m_n, "damped normal")]
         springs.append((kt_ratio * k_nl, m_t, "tangential"))
         if laws["rolling"].key == "elastic_plastic_spring" and mu_r > 0 and math.isfinite(i_eff):
             springs.append((2.25 * mu_r**2 * k_nl * r_eff**2, i_eff, "rolling"))
@@ -101,7 +115,8 @@ def critical_time_step(scene: Scene) -> TimeStepInfo:
                      it.restitution, ma * mb / (ma + mb), 1 / inv_t,
                      _reduced(ia, ib), ra * rb / (ra + rb), it.rolling_resistance,
                      scene.law_value(a.material, b.material, "tangential",
-                                     "tangential_stiffness_ratio"))
+                                     "tangential_stiffness_ratio"),
+                     _rocks(a) or _rocks(b))
         for w in scene.walls:
             wm = scene.material(w.material)
             kw = spring_stiffness(sf * wm.youngs_modulus, a.equivalent_diameter)
@@ -110,5 +125,5 @@ def critical_time_step(scene: Scene) -> TimeStepInfo:
             consider(f"{a.material} particle on wall {w.name!r}", ka * kw / (ka + kw),
                      it.restitution, ma, 1 / inv_t, ia, ra, it.rolling_resistance,
                      scene.law_value(a.material, w.material, "tangential",
-                                     "tangential_stiffness_ratio"))
+                                     "tangential_stiffness_ratio"), _rocks(a))
     return TimeStepInfo(best[0], best[1])
