@@ -1,0 +1,14 @@
+"""Virtual test rigs: parametric scene builders plus the measurements the lab takes.
+
+- :class:`DropRig`: the inclined-surface drop test (average bin number, Eq. 1).
+- :class:`FunnelRig`: the funnel test (discharge time and angle of repose).
+
+A rig builds a :class:`dem.Scene` from a particle template, the materials
+and the contact parameters (``rig.scene(...)``, ``rig.run_spec()``), and
+turns the raw run into the lab's responses (``rig.measure(run)``).
+"""
+
+from dem.rigs.drop import DropRig, average_bin_number
+from dem.rigs.funnel import FunnelRig, loose_fill
+
+__all__ = ["DropRig", "FunnelRig", "average_bin_number", "loose_fill"]

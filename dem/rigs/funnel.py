@@ -1,0 +1,433 @@
+"""The funnel test (the paper's sec. 2.2.2 and 2.3.3, Figs. 2 and 7).
+
+A funnel (a straight sleeve on a cone) holds a mass of kernels on a baffle
+under its outlet; once they have settled the baffle is pulled at ``t0`` and
+the kernels discharge onto a base plate, where they form a heap. Two
+responses calibrate the dynamic friction coefficients together: the
+discharge time and the angle of repose (AoR).
+
+Geometry (parameters of :class:`FunnelRig`, metres; the axis is z, the base
+plate at z = 0)::
+
+           |<- upper_diameter ->|      sleeve: sleeve_height (extended upward as a
+           |                    |      filling tube when the loose fill needs it)
+            \\                  /       cone: from upper_diameter down to outlet_diameter
+              \\              /         at cone_half_angle from the vertical
+                |__outlet__|   <- baffle, pulled along +x at baffle_speed at t0
+                                        outlet_height above the base plate
+       ================================   base plate (base_diameter)
+
+Definitions (what :meth:`FunnelRig.measure` computes):
+
+- **Funnel content** m(t): the mass of the kernels whose centre is above the
+  outlet plane. **Discharge time**: from ``t0`` until m(t) first falls to
+  ``1 - discharge_fraction`` (default 1%) of m(t0), linearly interpolated
+  between frames. If that never happens within the run, the run's status is
+  ``"no_discharge"`` (the funnel clogged or drains too slowly) and the
+  discharge time is NaN, with the fraction that did leave reported.
+- **Angle of repose**: from the heap at the end of the run. The heap's
+  profile is the highest kernel centre per radial bin (``heap_bin``) and
+  azimuthal sector, averaged over sectors (``heap_z``); its flank is the
+  range of radii, outward of the top, where the profile falls from 80% to
+  20% of its height above the toe, which leaves out the flattened top where
+  the stream lands and the loose kernels of the toe. The surface kernels
+  (no other kernel higher by a quarter of a size within half a size
+  horizontally; size = 1.3 mean bounding radii, about the equivalent
+  diameter of a maize kernel) on the flank are split into ``sectors``
+  azimuthal sectors, and a straight line z = a - tan(AoR) r is fitted to
+  each (least squares; selecting by radius, not by height, keeps the slope
+  unbiased). ``aor_deg`` is the mean over sectors, ``aor_deg_std`` their
+  spread. Fewer than half the sectors with three flank kernels gives status
+  ``"no_heap"``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import xarray as xr
+from scipy.spatial.transform import Rotation
+
+from dem._validate import check_real, param_error
+from dem.laws import ContactLaws
+from dem.rigs._meshes import frustum, rectangle
+from dem.scene import (Interaction, Material, Output, ParticleTemplate, Particles, RunSpec,
+                       Scene, Translation, Wall)
+
+__all__ = ["FunnelRig", "loose_fill"]
+
+
+def _footprint(template: ParticleTemplate) -> tuple[np.ndarray, float, float]:
+    """Body axes ordered largest to smallest extent, the body's radius in the plane of the
+    two larger axes and its half-thickness along the smallest [m]."""
+    verts = getattr(template, "vertices", None)
+    if verts is None:
+        r = float(template.bounding_radius)
+        return np.array([0, 1, 2]), r, r
+    v = np.asarray(verts, float)
+    rounding = float(getattr(template, "rounding_radius", 0.0) or 0.0)
+    order = np.argsort(np.ptp(v, axis=0))[::-1]
+    r_xy = float(np.max(np.hypot(v[:, order[0]], v[:, order[1]])))
+    half_t = float(np.max(np.abs(v[:, order[2]])))
+    return order, r_xy + rounding, half_t + rounding
+
+
+def loose_fill(template: ParticleTemplate, n: int, radius: float, z_bottom: float,
+               gap: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Non-overlapping initial positions [m] and orientations of ``n`` particles in a cylinder.
+
+    Each particle lies with its smallest body extent vertical, at a uniformly
+    random yaw, randomly flipped end for end and upside down, and tilted by
+    up to 3 degrees. Its footprint is the circle of its farthest point from
+    the centre in the plane of its two larger axes (radius r); centres sit
+    on a hexagonal grid of pitch 2 r + ``gap`` inside ``radius`` [m] around
+    the z axis, in layers (2 half-thickness + 2 r sin 3 deg + ``gap``) apart
+    from ``z_bottom`` up, so nothing overlaps and every body lies inside the
+    cylinder. Returns (positions, quaternions w x y z).
+    """
+    order, r_xy, half_t = _footprint(template)
+    tilt = math.radians(3.0)
+    pitch = 2 * r_xy + gap
+    layer = 2 * half_t + 2 * r_xy * math.sin(tilt) + gap
+    r_in = radius - r_xy - gap
+    if r_in < 0:
+        raise ValueError(f"loose_fill: a cylinder of radius {radius:g} m cannot hold a particle "
+                         f"of footprint radius {r_xy:g} m.")
+    pts = []
+    rows = int(r_in / (pitch * math.sqrt(3) / 2)) + 1
+    for j in range(-rows, rows + 1):
+        y = j * pitch * math.sqrt(3) / 2
+        off = 0.5 * pitch if j % 2 else 0.0
+        for i in range(-rows - 1, rows + 2):
+            x = i * pitch + off
+            if x * x + y * y <= r_in * r_in:
+                pts.append((x, y))
+    pts = np.array(pts) if pts else np.zeros((1, 2))
+    per_layer = len(pts)
+    layers = -(-n // per_layer)
+    z = z_bottom + layer / 2 + gap + layer * np.arange(layers)
+    pos = np.column_stack([np.tile(pts, (layers, 1)), np.repeat(z, per_layer)])[:n]
+    # body -> world: largest axis to x, smallest to z
+    base = np.zeros((3, 3))
+    base[0, order[0]] = 1.0
+    base[1, order[1]] = 1.0
+    base[2, order[2]] = 1.0
+    if np.linalg.det(base) < 0:
+        base[1] *= -1
+    rng = np.random.default_rng(seed)
+    yaw = Rotation.from_euler("z", rng.uniform(0, 2 * np.pi, (n, 1)))
+    flips = Rotation.from_euler("xy", np.pi * rng.integers(0, 2, (n, 2)))
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    small = Rotation.from_rotvec(axis * rng.uniform(0, tilt, (n, 1)))
+    rot = small * yaw * flips * Rotation.from_matrix(base)
+    q = rot.as_quat(scalar_first=True)
+    return pos, q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class FunnelRig:
+    """Parametric funnel rig (dimensions [m], angle [deg], times [s], mass [kg]).
+
+    The defaults are our reading of the paper's Fig. 2, whose dimensions are
+    not in its text, apart from the 100 mm upper diameter;
+    ``graincal/data/rigs.md`` gives each value and why.
+
+    Parameters
+    ----------
+    mass : float
+        Mass of kernels loaded [kg] (the paper: 0.45; 0.60 and 0.90 for validation).
+    upper_diameter, outlet_diameter : float
+        Inner diameters of the sleeve and of the outlet [m].
+    cone_half_angle : float
+        Half-angle of the cone from the vertical [deg].
+    sleeve_height : float
+        Height of the straight part above the cone [m].
+    outlet_height : float
+        Height of the outlet above the base plate [m].
+    base_diameter : float
+        Diameter of the base plate [m]; kernels rolling off it leave the scene.
+    baffle_speed : float
+        Speed at which the baffle is pulled [m s-1].
+    settle_time : float
+        ``t0``: when the baffle starts to move [s].
+    discharge_window : float
+        Simulated time after ``t0`` [s]: the longest discharge the run can
+        time, plus the heap's settling.
+    discharge_fraction : float
+        Fraction of the loaded mass whose leaving ends the discharge (0.99).
+    sectors : int
+        Azimuthal sectors of the AoR fit.
+    segments : int
+        Facets around the circumference of the funnel's mesh.
+    frame_interval : float
+        Recording interval [s].
+    fill_gap : float
+        Clearance between the particles of the initial loose fill [m].
+    heap_bin : float or None
+        Width of the radial bins of the heap profile [m]; None: 1.3 times the
+        mean bounding radius (8.3 mm for the sample-2 kernel, about its
+        equivalent diameter of 8.2 mm).
+    """
+
+    mass: float = 0.45
+    upper_diameter: float = 0.100
+    outlet_diameter: float = 0.040
+    cone_half_angle: float = 30.0
+    sleeve_height: float = 0.130
+    outlet_height: float = 0.120
+    base_diameter: float = 0.300
+    baffle_speed: float = 1.0
+    settle_time: float = 0.40
+    discharge_window: float = 3.2
+    discharge_fraction: float = 0.99
+    sectors: int = 8
+    segments: int = 32
+    frame_interval: float = 0.01
+    fill_gap: float = 0.5e-3
+    heap_bin: float | None = None
+
+    def __post_init__(self) -> None:
+        where = "FunnelRig"
+        for name in ("mass", "upper_diameter", "outlet_diameter", "sleeve_height",
+                     "outlet_height", "base_diameter", "baffle_speed", "settle_time",
+                     "discharge_window", "frame_interval", "fill_gap"):
+            check_real(getattr(self, name), name, where, 0.0, math.inf, low_open=True)
+        if self.outlet_diameter >= self.upper_diameter:
+            raise param_error("outlet_diameter", where,
+                              f"smaller than upper_diameter ({self.upper_diameter:g} m)",
+                              self.outlet_diameter)
+        check_real(self.cone_half_angle, "cone_half_angle", where, 5.0, 85.0)
+        check_real(self.discharge_fraction, "discharge_fraction", where, 0.5, 1.0,
+                   high_open=True)
+        if self.heap_bin is not None:
+            check_real(self.heap_bin, "heap_bin", where, 0.0, math.inf, low_open=True)
+        for name, lo in (("sectors", 3), ("segments", 8)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise param_error(name, where, f"an int of at least {lo}", v)
+
+    # ---- geometry
+    @property
+    def cone_height(self) -> float:
+        """Height of the cone from the outlet to the sleeve [m]."""
+        return (self.upper_diameter - self.outlet_diameter) / 2 / math.tan(
+            math.radians(self.cone_half_angle))
+
+    @property
+    def z_outlet(self) -> float:
+        return self.outlet_height
+
+    def _fill(self, template: ParticleTemplate, density: float, seed: int):
+        m = template.mass(density)
+        n = int(round(self.mass / m))
+        if n < 1:
+            raise ValueError(f"FunnelRig: a mass of {self.mass:g} kg is less than one particle "
+                             f"({m:g} kg).")
+        z0 = self.z_outlet + self.cone_height
+        r_up = self.upper_diameter / 2
+        pos, q = loose_fill(template, n, r_up, z0, self.fill_gap, seed)
+        return pos, q, n
+
+    def walls(self, wall_material: str, top: float) -> list[Wall]:
+        """Funnel (cone + sleeve up to ``top`` [m]), baffle and base plate, all of ``wall_material``."""
+        r_out, r_up = self.outlet_diameter / 2, self.upper_diameter / 2
+        zc = self.z_outlet + self.cone_height
+        # a polygon of ``segments`` sides inscribed in the circle would narrow the outlet:
+        # circumscribe it instead (the flat faces touch the circle)
+        k = 1.0 / math.cos(math.pi / self.segments)
+        cone = frustum(r_out * k, r_up * k, self.z_outlet, zc, self.segments)
+        sleeve = frustum(r_up * k, r_up * k, zc, max(top, zc + self.sleeve_height),
+                         self.segments)
+        side = self.outlet_diameter + 0.03
+        pull = side + self.outlet_diameter
+        baffle = rectangle((0.0, 0.0, self.z_outlet - 0.5e-3), (1, 0, 0), (0, 1, 0), side, side)
+        # a square plate (two triangles; a fan of triangles meeting at the centre would make
+        # every kernel of the heap's apex a candidate of all of them)
+        base = rectangle((0.0, 0.0, 0.0), (1, 0, 0), (0, 1, 0), self.base_diameter,
+                         self.base_diameter)
+        motion = Translation((self.baffle_speed, 0.0, 0.0), start=self.settle_time,
+                             stop=self.settle_time + pull / self.baffle_speed)
+        return [Wall("funnel_cone", cone, wall_material),
+                Wall("funnel_sleeve", sleeve, wall_material),
+                Wall("baffle", baffle, wall_material, motion),
+                Wall("base_plate", base, wall_material)]
+
+    def duration(self) -> float:
+        return self.settle_time + self.discharge_window
+
+    def scene(self, template: ParticleTemplate, kernel: Material, wall: Material,
+              pp: Interaction, pw: Interaction, *, softening_factor: float = 1.0,
+              laws: ContactLaws = ContactLaws(), seed: int = 0) -> Scene:
+        """The funnel scene: the loose fill resting on the baffle, the funnel and the plate.
+
+        The funnel, baffle and base plate are all of ``wall`` (the paper's
+        low-carbon steel), so ``pw`` applies to each.
+        """
+        pos, q, n = self._fill(template, kernel.density, seed)
+        top = float(pos[:, 2].max()) + template.bounding_radius + 0.005
+        walls = self.walls(wall.name, top)
+        half = self.base_diameter / 2 + 0.02
+        domain = ((-half - (self.upper_diameter), -half, -0.01), (half + self.upper_diameter,
+                                                                 half, top + 0.02))
+        blk = Particles(template, pos, orientations=q)
+        return Scene(materials=[kernel, wall], interactions=[pp, pw], particles=[blk],
+                     walls=walls, softening_factor=softening_factor, laws=laws,
+                     domain=domain,
+                     output=Output(every=self.frame_interval,
+                                   variables=("position", "contact_count")))
+
+    def run_spec(self, *, seed: int = 0, threads: int | None = 1,
+                 safe_fraction: float = 0.2, skin: float | None = None) -> RunSpec:
+        """How to run the rig's scene (its duration; see :class:`dem.RunSpec`)."""
+        return RunSpec(duration=self.duration(), seed=seed, threads=threads,
+                       safe_fraction=safe_fraction, skin=skin)
+
+    # ---- measurement
+    def measure(self, run: xr.Dataset) -> xr.Dataset:
+        """Discharge time, angle of repose, the outflow record and the heap profile.
+
+        Returns
+        -------
+        xarray.Dataset
+            ``discharge_s`` [s], ``aor_deg`` and ``aor_deg_std`` [deg],
+            ``aor_sector_deg`` (dim ``sector``), ``funnel_mass`` (dim
+            ``outflow_time``, time after t0) [kg], ``heap_z`` (dim ``heap_r``) [m],
+            ``discharged_fraction``, ``heap_radius`` [m], ``settle_speed``
+            (r.m.s. kernel speed at t0) [m s-1], ``n_kernels``, ``n_lost``
+            (left the plate); attrs ``status`` and ``status_reason``.
+        """
+        t = run["time"].values
+        pos = run["position"].values
+        mass = run["mass"].values
+        inside = np.isfinite(pos[..., 2]) & (pos[..., 2] > self.z_outlet)
+        m_funnel = np.where(inside, mass[None, :], 0.0).sum(axis=1)
+        k0 = int(np.searchsorted(t, self.settle_time - 1e-12))
+        m0 = float(m_funnel[k0])
+        status, reason = "ok", ""
+        target = (1.0 - self.discharge_fraction) * m0
+        after = np.flatnonzero((t >= t[k0]) & (m_funnel <= target))
+        if m0 <= 0:
+            status, reason, t_dis = "no_discharge", "no kernel was in the funnel at t0", math.nan
+        elif after.size == 0:
+            left = 1 - m_funnel[-1] / m0
+            status = "no_discharge"
+            reason = (f"only {100 * left:.1f}% of the kernels left the funnel in "
+                      f"{self.discharge_window:g} s")
+            t_dis = math.nan
+        else:
+            j = after[0]
+            if j == k0:
+                t_dis = 0.0
+            else:
+                f0, f1 = m_funnel[j - 1], m_funnel[j]
+                w = (f0 - target) / (f0 - f1) if f0 != f1 else 1.0
+                t_dis = float(t[j - 1] + w * (t[j] - t[j - 1]) - self.settle_time)
+        if k0 > 0 and "velocity" in run:
+            v = run["velocity"].values[k0]
+            settle = float(np.sqrt(np.nanmean(np.sum(v * v, axis=1))))
+        elif k0 > 0:
+            dt = t[k0] - t[k0 - 1]
+            d = (pos[k0] - pos[k0 - 1]) / dt
+            settle = float(np.sqrt(np.nanmean(np.sum(d * d, axis=1))))
+        else:
+            settle = math.nan
+        # heap at the end
+        p = pos[-1]
+        ok = np.isfinite(p[:, 2]) & (p[:, 2] < self.z_outlet)
+        n_lost = int(np.sum(~np.isfinite(p[:, 2])))
+        xy = p[ok, :2]
+        z = p[ok, 2]
+        r = np.hypot(xy[:, 0], xy[:, 1])
+        phi = np.mod(np.arctan2(xy[:, 1], xy[:, 0]), 2 * np.pi)
+        dr = self.heap_bin or 1.3 * float(np.mean(run["radius"].values))
+        n_r = max(int(self.base_diameter / 2 / dr), 1)
+        edges = np.arange(n_r + 1) * dr
+        centres = 0.5 * (edges[1:] + edges[:-1])
+        surf = np.full((self.sectors, n_r), np.nan)
+        if r.size:
+            s_idx = np.minimum((phi / (2 * np.pi) * self.sectors).astype(int), self.sectors - 1)
+            r_idx = np.minimum((r / dr).astype(int), n_r - 1)
+            for s_, j_, z_ in zip(s_idx, r_idx, z):
+                if not (surf[s_, j_] >= z_):
+                    surf[s_, j_] = z_
+        radius = float(np.percentile(r, 95)) if r.size >= 10 else math.nan
+        # surface kernels: none other lies above them within half a size horizontally
+        d = 1.3 * float(np.mean(run["radius"].values))
+        top_mask = np.ones(r.size, bool)
+        for a in range(0, r.size, 512):
+            dx = xy[a:a + 512, None, :] - xy[None, :, :]
+            near = np.einsum("ijk,ijk->ij", dx, dx) < (0.5 * d) ** 2
+            above = z[None, :] > z[a:a + 512, None] + 0.25 * d
+            top_mask[a:a + 512] = ~np.any(near & above, axis=1)
+        aor = np.full(self.sectors, np.nan)
+        s_all = np.minimum((phi / (2 * np.pi) * self.sectors).astype(int), self.sectors - 1)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            prof = np.nanmean(surf, axis=0)
+        r_lo = r_hi = math.nan
+        if np.isfinite(prof).sum() >= 3:
+            j_top = int(np.nanargmax(prof))
+            base, top = np.nanmin(prof[j_top:]), prof[j_top]
+            h = top - base
+            out_r = centres[j_top:]
+            out_z = prof[j_top:]
+            above80 = np.flatnonzero(~(out_z < base + 0.8 * h))
+            below20 = np.flatnonzero(out_z <= base + 0.2 * h)
+            if h > 0 and below20.size:
+                r_lo = float(out_r[above80[above80 < below20[0]].max()])
+                r_hi = float(out_r[below20[0]])
+        for s_ in range(self.sectors):
+            if not math.isfinite(r_lo):
+                break
+            sel = top_mask & (s_all == s_) & (r >= r_lo) & (r <= r_hi)
+            if sel.sum() >= 3 and np.ptp(r[sel]) > 0:
+                slope = np.polyfit(r[sel], z[sel], 1)[0]
+                aor[s_] = math.degrees(math.atan(max(-slope, 0.0)))
+        n_fit = int(np.isfinite(aor).sum())
+        if status == "no_discharge":      # the heap is not finished: no angle of repose
+            aor[:] = np.nan
+            aor_mean = aor_std = math.nan
+        elif n_fit < (self.sectors + 1) // 2:
+            aor_mean = aor_std = math.nan
+            if status == "ok":
+                status = "no_heap"
+                reason = (f"only {n_fit} of {self.sectors} sectors had a heap surface to fit "
+                          f"({int(ok.sum())} kernels on the plate)")
+        else:
+            aor_mean = float(np.nanmean(aor))
+            aor_std = float(np.nanstd(aor, ddof=1)) if n_fit > 1 else math.nan
+        heap = prof
+        sel_t = t >= t[k0]
+        out = xr.Dataset(
+            {
+                "discharge_s": ((), t_dis, {"units": "s", "long_name":
+                                            f"time from t0 until {100 * self.discharge_fraction:g}"
+                                            "% of the kernels left the funnel"}),
+                "aor_deg": ((), aor_mean, {"units": "deg", "long_name":
+                                           "angle of repose, mean over sectors"}),
+                "aor_deg_std": ((), aor_std, {"units": "deg",
+                                              "long_name": "spread of the AoR over sectors"}),
+                "aor_sector_deg": ("sector", aor, {"units": "deg"}),
+                "funnel_mass": ("outflow_time", m_funnel[sel_t],
+                                {"units": "kg", "long_name": "mass above the outlet plane"}),
+                "heap_z": ("heap_r", heap, {"units": "m",
+                                            "long_name": "heap surface height (mean over sectors)"}),
+                "discharged_fraction": ((), 1 - float(m_funnel[-1]) / m0 if m0 > 0 else 0.0,
+                                        {"units": "1"}),
+                "heap_radius": ((), radius, {"units": "m"}),
+                "settle_speed": ((), settle, {"units": "m s-1",
+                                              "long_name": "r.m.s. kernel speed at t0"}),
+                "n_kernels": ((), int(pos.shape[1]), {"units": "1"}),
+                "n_lost": ((), n_lost, {"units": "1", "long_name": "kernels that left the plate"}),
+            },
+            coords={"outflow_time": ("outflow_time", t[sel_t] - self.settle_time, {"units": "s"}),
+                    "heap_r": ("heap_r", centres, {"units": "m"}),
+                    "sector": np.arange(self.sectors)},
+        )
+        out.attrs.update({f"rig_{k}": v for k, v in asdict(self).items()})
+        out.attrs.update({"rig": "funnel", "status": status, "status_reason": reason})
+        return out
