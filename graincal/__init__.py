@@ -1,10 +1,28 @@
 """graincal: calibrate DEM contact parameters of granular materials.
 
-The application layer: the calibration protocol, the CLI and the embedded
-default data (``graincal.data``), composed from ``doe``, ``surrogate``,
-``dem`` and ``particles``.
+The application layer: the calibration protocol (``graincal.protocol``), the
+setup of a material's virtual tests (``graincal.setup``), the user's lab data
+(``graincal.experiments``), reports, the CLI and the embedded default data
+(``graincal.data``), composed from ``doe``, ``surrogate``, ``dem`` and
+``particles``.
 """
 
 from doe import __version__
 
-__all__ = ["__version__"]
+from .experiments import (embedded_drop_experiment, embedded_funnel_experiment,
+                          load_drop_experiment, load_funnel_experiment, max_relative_error,
+                          relative_error_table)
+from .protocol import (Calibration, DropTest, FunnelTest, calibrate, calibrate_restitution,
+                       response_surface, restitution_sweep, screening, solve_friction,
+                       validate)
+from .report import report_from_folder, write_report
+from .setup import PRESETS, CalibrationSetup, Preset, maize_kernel, maize_setup
+
+__all__ = [
+    "__version__", "Calibration", "CalibrationSetup", "DropTest", "FunnelTest", "PRESETS",
+    "Preset", "calibrate", "calibrate_restitution", "embedded_drop_experiment",
+    "embedded_funnel_experiment", "load_drop_experiment", "load_funnel_experiment",
+    "maize_kernel", "maize_setup", "max_relative_error", "relative_error_table",
+    "report_from_folder", "response_surface", "restitution_sweep", "screening",
+    "solve_friction", "validate", "write_report",
+]

@@ -1,4 +1,4 @@
-"""The main job: `graincal calibrate` on the embedded data."""
+"""The command line: `graincal published` on the embedded tables, and clear errors."""
 
 import xarray as xr
 
@@ -6,12 +6,12 @@ from graincal import data
 from graincal.cli import main
 
 
-def test_calibrate_prints_table10_with_intervals(tmp_path, capsys):
-    rc = main(["calibrate", "--draws", "300", "--results", str(tmp_path)])
+def test_published_prints_table10_with_intervals(tmp_path, capsys):
+    rc = main(["published", "--draws", "300", "--results", str(tmp_path)])
     out = capsys.readouterr().out
     assert rc == 0
     assert "95% interval" in out and "significant at alpha = 0.05: ppd" in out
-    ds = xr.open_dataset(tmp_path / "calibration.nc").load()
+    ds = xr.open_dataset(tmp_path / "calibration_published.nc").load()
     t10 = data.load_table("table10")
     for s in (1, 2, 3):
         for sym, name in (("ppd", "dynamic_friction_pp"), ("pbd", "dynamic_friction_pw")):
@@ -22,7 +22,36 @@ def test_calibrate_prints_table10_with_intervals(tmp_path, capsys):
     assert ds.attrs["schema_version"]
 
 
-def test_calibrate_bad_sample_is_a_clear_error(tmp_path, capsys):
-    rc = main(["calibrate", "--samples", "4", "--results", str(tmp_path)])
+def test_published_bad_sample_is_a_clear_error(tmp_path, capsys):
+    rc = main(["published", "--samples", "4", "--results", str(tmp_path)])
     assert rc == 2
     assert "'samples' parameter of calibrate_published" in capsys.readouterr().err
+
+
+def test_calibrate_unknown_sample_preset_or_material_is_a_clear_error(tmp_path, capsys):
+    assert main(["calibrate", "--samples", "4", "--results", str(tmp_path)]) == 2
+    assert "'--samples' option must list samples" in capsys.readouterr().err
+    assert main(["calibrate", "--preset", "fastest", "--results", str(tmp_path)]) == 2
+    assert "'preset' parameter must be one of" in capsys.readouterr().err
+    assert main(["calibrate", "--material", "wheat", "--results", str(tmp_path)]) == 2
+    assert "'--material' option must be 'maize'" in capsys.readouterr().err
+
+
+def test_calibrate_bad_experiment_csv_is_a_clear_error(tmp_path, capsys):
+    bad = tmp_path / "drop.csv"
+    bad.write_text("contact,sample,avg_bin_mean,avg_bin_std\np-w,2,3.8,0\n")
+    assert main(["calibrate", "--drop", str(bad), "--results", str(tmp_path)]) == 2
+    assert "'avg_bin_std' column" in capsys.readouterr().err
+
+
+def test_validate_needs_a_calibration_first(tmp_path, capsys):
+    csv = tmp_path / "funnel.csv"
+    csv.write_text("sample,mass_kg,aor_deg_mean,aor_deg_std,discharge_ms_mean,discharge_ms_std\n"
+                   "2,0.60,28.0,1.0,3100,40\n")
+    assert main(["validate", "--funnel", str(csv), "--results", str(tmp_path)]) == 2
+    assert "run graincal calibrate" in capsys.readouterr().err
+
+
+def test_report_on_an_empty_folder_is_a_clear_error(tmp_path, capsys):
+    assert main(["report", "--results", str(tmp_path)]) == 2
+    assert "holds no calibration" in capsys.readouterr().err

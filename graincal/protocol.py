@@ -1,0 +1,621 @@
+"""The paper's calibration protocol on our own engine, as composable steps.
+
+Each step takes a :class:`graincal.CalibrationSetup`, runs its design on the
+virtual rigs through :func:`doe.run_campaign` (one netCDF file per finished
+run under ``results``, so a killed step resumes where it stopped), and
+returns a Dataset, which it also saves:
+
+1. :func:`restitution_sweep` (per plate) and :func:`calibrate_restitution`:
+   single-factor sweeps of the restitution on the drop rig, a regression of
+   the average bin number on it (order chosen by sequential F tests), and its
+   inversion at the measured bin number (the paper's Figs. 8-9, Table 5).
+2. :func:`screening`: the two-level fractional factorial of the six contact
+   parameters on the funnel, with ANOVA (Tables 6-7).
+3. :func:`response_surface`: the three-level full factorial of the
+   significant frictions (Table 8).
+4. :func:`solve_friction`: the joint AoR + discharge-time desirability solve
+   (Table 10), with the uncertainty of each calibrated value from the
+   measured scatter and the surfaces' own error.
+5. :func:`validate`: runs at other kernel counts and funnel masses against
+   the user's measurements, with the relative errors of Eq. 3.
+
+:func:`calibrate` chains steps 1-4. Runs that give no response (a funnel that
+clogs: status ``"no_discharge"``; no heap: ``"no_heap"``) are kept in the
+campaign with their status and left out of the fits, and the fit says how
+many it left out.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+import dem
+import doe
+from surrogate import (ResponseSurface, Target, calibration_uncertainty, invert, screen,
+                       solve_desirability)
+
+from .setup import CONTACT_NAMES, CalibrationSetup
+
+__all__ = ["DropTest", "FunnelTest", "restitution_sweep", "calibrate_restitution",
+           "screening", "response_surface", "solve_friction", "calibrate", "validate",
+           "Calibration", "usable_runs", "significant_frictions", "rsm_factors", "CONTACTS",
+           "FRICTION_RESPONSES", "TABLE4_LEVELS"]
+
+#: The drop test's two contacts: plate, swept factor, its paper symbol.
+CONTACTS: dict[str, tuple[str, str, str]] = {
+    "p-w": ("steel", "restitution_pw", "CB"),
+    "p-p": ("kernel", "restitution_pp", "CP"),
+}
+#: Funnel responses used by the friction calibration: (campaign variable, experiment mean).
+FRICTION_RESPONSES: dict[str, str] = {"aor_deg": "aor_deg_mean", "discharge_s": "discharge_s_mean"}
+
+
+def _save(ds: xr.Dataset, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name("." + path.name + ".tmp")
+    clean = ds.copy()
+    for k, v in list(clean.attrs.items()):
+        if isinstance(v, bool):
+            clean.attrs[k] = int(v)
+        elif v is None:
+            clean.attrs[k] = ""
+    clean.to_netcdf(tmp)
+    os.replace(tmp, path)
+    return path
+
+
+# ---------------------------------------------------------------- evaluators
+@dataclass
+class DropTest:
+    """Campaign evaluator: one drop-test run on ``plate`` at a design point.
+
+    The point's contact parameters override ``setup.fixed``; a ``count``
+    entry sets the number of kernels released. Picklable (a worker process rebuilds the scene from it). Returns the
+    rig's measurement (:meth:`dem.rigs.DropRig.measure`) with the run's
+    backend, preset and step in its attrs.
+    """
+
+    setup: CalibrationSetup
+    plate: str = "steel"
+    backend: str = "numba"
+    count: int | None = None
+
+    def __call__(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
+        s = self.setup
+        point = dict(point)
+        count = point.pop("count", self.count)
+        rig = replace(s.drop, plate=self.plate,
+                      **({"count": int(round(count))} if count else {}))
+        pp, pw = s.interactions(point)
+        scene = rig.scene(s.template, s.material, s.wall, pp, pw,
+                          softening_factor=s.preset.softening_drop, laws=s.contact_laws,
+                          seed=seed)
+        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin),
+                      backend=self.backend)
+        out = rig.measure(run)
+        status, reason = "ok", ""
+        if int(out["n_counted"]) == 0:
+            status, reason = "no_landing", "no kernel reached the bins"
+        out.attrs.update(status=status, status_reason=reason, backend=self.backend,
+                         preset=s.preset.name, material=s.name,
+                         time_step=float(run.attrs.get("time_step", math.nan)))
+        return out.drop_vars("landing_x")
+
+
+@dataclass
+class FunnelTest:
+    """Campaign evaluator: one funnel-test run at a design point (see :class:`DropTest`);
+    a ``mass_kg`` entry sets the funnel's load."""
+
+    setup: CalibrationSetup
+    backend: str = "numba"
+    mass: float | None = None
+
+    def __call__(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
+        s = self.setup
+        point = dict(point)
+        mass = point.pop("mass_kg", self.mass)
+        rig = s.funnel if mass is None else replace(s.funnel, mass=float(mass))
+        pp, pw = s.interactions(point)
+        scene = rig.scene(s.template, s.material, s.wall, pp, pw,
+                          softening_factor=s.preset.softening_funnel, laws=s.contact_laws,
+                          seed=seed)
+        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin),
+                      backend=self.backend)
+        out = rig.measure(run)
+        out.attrs.update(backend=self.backend, preset=s.preset.name, material=s.name,
+                         time_step=float(run.attrs.get("time_step", math.nan)))
+        return out
+
+
+def usable_runs(campaign: xr.Dataset, response: str) -> tuple[xr.Dataset, int]:
+    """The runs of ``campaign`` that measured ``response``, and how many were left out.
+
+    A failed or missing run is left out; so is a run whose rig measured no
+    such response (NaN: a clogged funnel has no discharge time and no final
+    heap; a funnel that emptied without building a heap, status
+    ``"no_heap"``, still has its discharge time)."""
+    status = campaign["status"].values
+    ok = ~np.isin(status, ["failed", "missing"]) & np.isfinite(campaign[response].values)
+    return campaign.isel(run=np.flatnonzero(ok)), int((~ok).sum())
+
+
+def _campaign(design, evaluate, folder: Path, setup: CalibrationSetup, executor, progress,
+              attrs: Mapping[str, Any]) -> xr.Dataset:
+    a = {**setup.attrs(), **attrs}
+    a = {k: (int(v) if isinstance(v, bool) else v) for k, v in a.items() if v is not None}
+    return doe.run_campaign(design, evaluate, folder, executor=executor, progress=progress,
+                            attrs=a)
+
+
+# ---------------------------------------------------------------- step 1
+def restitution_sweep(setup: CalibrationSetup, contact: str, results: str | os.PathLike, *,
+                      step: float | None = None, low: float = 0.10, high: float = 0.90,
+                      executor: Any = None, backend: str = "numba",
+                      progress: bool = True) -> xr.Dataset:
+    """Sweep one restitution on the drop rig (the paper: 0.10 to 0.90, step 0.05).
+
+    Parameters
+    ----------
+    contact : {"p-w", "p-p"}
+        Impact plate 1 (steel) sweeps ``restitution_pw``; plate 2 (kernels)
+        sweeps ``restitution_pp``.
+    step : float, optional
+        Default: the preset's step.
+
+    Returns
+    -------
+    xarray.Dataset
+        The campaign: the factor, ``avg_bin``, ``bin_count`` (run, bin), status
+        per run; saved as ``results/<material>/drop_<contact>/campaign.nc``.
+    """
+    if contact not in CONTACTS:
+        raise ValueError(f"The 'contact' parameter of restitution_sweep must be one of "
+                         f"{list(CONTACTS)}. Got {contact!r} instead.")
+    plate, name, sym = CONTACTS[contact]
+    design = doe.sweep(doe.Factor(name, low, high, symbol=sym, limits=(0, 1)),
+                       step=step or setup.preset.restitution_step)
+    folder = Path(results) / setup.name / f"drop_{contact}"
+    return _campaign(design, DropTest(setup, plate, backend), folder, setup, executor,
+                     progress, {"step": "restitution_sweep", "contact": contact})
+
+
+def calibrate_restitution(sweeps: Mapping[str, xr.Dataset], measured: xr.Dataset,
+                          sample: Any, *, alpha: float = 0.05, level: float = 0.95,
+                          reference: xr.Dataset | None = None) -> xr.Dataset:
+    """Regress the average bin number on the restitution and invert at the measured value.
+
+    Parameters
+    ----------
+    sweeps : dict
+        ``{"p-w": campaign, "p-p": campaign}`` from :func:`restitution_sweep`.
+    measured : xarray.Dataset
+        Drop experiment (``graincal.experiments.load_drop_experiment``).
+    sample : label
+        The sample of ``measured`` to calibrate.
+    reference : xarray.Dataset, optional
+        Published values to show beside ours (Table 5 for the maize samples).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimension ``contact``: ``value``, ``std``, ``low``, ``high``,
+        ``measured``, ``measured_std`` (of the mean), ``slope`` and the
+        regression's ``order``, ``equation``, ``adj_r2`` and ``n_left_out``;
+        ``paper`` where a reference is given.
+    """
+    rows = []
+    for contact, camp in sweeps.items():
+        _, name, sym = CONTACTS[contact]
+        sel = (measured["contact"] == contact) & (measured["sample"] == sample)
+        idx = np.flatnonzero(sel.values)
+        if idx.size != 1:
+            raise ValueError(f"calibrate_restitution: the drop experiment has {idx.size} rows "
+                             f"for contact {contact!r} and sample {sample!r}; it needs one.")
+        row = measured.isel(condition=int(idx[0]))
+        mean = float(row["avg_bin_mean"])
+        reps = int(row["repeats"]) if "repeats" in row else 3
+        sd = float(row["avg_bin_std"]) / math.sqrt(reps)
+        data_ok, left = usable_runs(camp, "avg_bin")
+        if data_ok.sizes["run"] < 3:
+            raise ValueError(f"calibrate_restitution: only {data_ok.sizes['run']} usable runs "
+                             f"in the {contact} sweep ({left} left out); at least 3 are needed.")
+        rs = ResponseSurface(factors=[name], order="auto", alpha=alpha).fit(data_ok, "avg_bin")
+        inv = invert(rs, mean, sd, level=level)
+        rows.append({"contact": contact, "factor": name, "symbol": sym, "value": inv.value,
+                     "std": inv.std, "low": inv.interval[0], "high": inv.interval[1],
+                     "measured": mean, "measured_std": sd, "slope": inv.slope,
+                     "order": rs.order_, "equation": rs.equation(), "adj_r2": rs.adj_r2_,
+                     "n_left_out": left,
+                     "paper": (float(reference[name].sel(sample=sample))
+                               if reference is not None and name in reference else math.nan)})
+    df = pd.DataFrame(rows).set_index("contact")
+    ds = xr.Dataset.from_dataframe(df)
+    ds["value"].attrs.update(units="1", long_name="calibrated restitution coefficient")
+    ds.attrs.update(step="calibrate_restitution", sample=str(sample), level=level, alpha=alpha)
+    return ds
+
+
+# ---------------------------------------------------------------- steps 2-3
+def _contact_factor(name: str, low: float, high: float) -> doe.Factor:
+    lim = (0, 1) if name.startswith("restitution") else (0, math.inf)
+    return doe.Factor(name, low, high, symbol=CONTACT_NAMES[name], limits=lim)
+
+
+#: The paper's Table 4 levels of the six contact parameters (low, high).
+TABLE4_LEVELS: dict[str, tuple[float, float]] = {
+    "static_friction_pp": (0.1, 0.5), "dynamic_friction_pp": (0.1, 0.4),
+    "restitution_pp": (0.1, 0.6), "static_friction_pw": (0.1, 0.4),
+    "dynamic_friction_pw": (0.2, 0.5), "restitution_pw": (0.3, 0.8),
+}
+
+
+def screening(setup: CalibrationSetup, results: str | os.PathLike, *,
+              levels: Mapping[str, tuple[float, float]] | None = None,
+              generators: str = "E=ABC F=BCD", alpha: float = 0.05, executor: Any = None,
+              backend: str = "numba", progress: bool = True,
+              design_kind: str | None = None) -> tuple[xr.Dataset, dict]:
+    """Two-level screening of the six contact parameters on the funnel.
+
+    ``design_kind`` (default: the preset's): ``"fractional_factorial"``, the
+    paper's 2^(6-2) design (``generators`` E = ABC, F = BCD), or
+    ``"plackett_burman"`` (12 runs); Table 4 levels. Returns the campaign and ``{response: ScreeningResult}``
+    for ``aor_deg`` and ``discharge_s`` (main-effects ANOVA at ``alpha``).
+    """
+    lv = dict(TABLE4_LEVELS if levels is None else levels)
+    space = [_contact_factor(k, *v) for k, v in lv.items()]
+    kind = setup.preset.screening if design_kind is None else design_kind
+    if kind == "fractional_factorial":
+        design = doe.fractional_factorial(space, generators)
+    elif kind == "plackett_burman":
+        # the 12-run design (5 residual degrees of freedom for six main effects): built
+        # for 11 columns, of which the five unused ones are dropped (PB columns are
+        # mutually orthogonal, so any six of them are a 12-run screening design)
+        spare = [doe.Factor(f"_unused_{i}", -1.0, 1.0) for i in range(11 - len(space))]
+        design = doe.plackett_burman(space + spare).drop_vars([f.name for f in spare])
+        generators = ""
+    else:
+        raise ValueError(f"The 'design_kind' parameter of screening must be "
+                         f"'fractional_factorial' or 'plackett_burman'. Got {kind!r} instead.")
+    folder = Path(results) / setup.name / "screening"
+    camp = _campaign(design, FunnelTest(setup, backend), folder, setup, executor, progress,
+                     {"step": "screening", "design": kind, "generators": generators})
+    out = {}
+    for r in FRICTION_RESPONSES:
+        data_ok, left = usable_runs(camp, r)
+        if left:
+            warnings.warn(f"screening: {left} of {camp.sizes['run']} runs gave no {r} "
+                          f"(status {sorted(set(camp['status'].values) - {'ok'})}); the "
+                          f"ANOVA uses the other {data_ok.sizes['run']}.", stacklevel=2)
+        try:
+            out[r] = screen(data_ok, r, alpha=alpha)
+        except ValueError as exc:
+            raise ValueError(f"screening: the ANOVA of {r} cannot be done on the "
+                             f"{data_ok.sizes['run']} usable runs ({exc})") from exc
+    return camp, out
+
+
+def significant_frictions(results: Mapping[str, Any], max_factors: int = 2) -> list[str]:
+    """The friction coefficients that screening found significant, largest F first.
+
+    Restitutions are left out (the drop test calibrates them). Two responses
+    pin down at most two parameters, so at most ``max_factors`` are kept.
+    """
+    best: dict[str, float] = {}
+    for sc in results.values():
+        for term in sc.significant:
+            name = term if term in CONTACT_NAMES else {v: k for k, v in CONTACT_NAMES.items()}.get(term, term)
+            if name.startswith("restitution"):
+                continue
+            f = float(sc.table.loc[term, "F"])
+            best[name] = max(best.get(name, 0.0), f)
+    return sorted(best, key=lambda k: -best[k])[:max_factors]
+
+
+def rsm_factors(results: Mapping[str, Any], max_factors: int = 2) -> list[str]:
+    """The factors of the response surface: the significant frictions
+    (:func:`significant_frictions`), completed with the dynamic frictions (ppd, then pbd)
+    to two, because the two responses calibrate two parameters; a warning says when
+    screening found fewer than two."""
+    sig = significant_frictions(results, max_factors=max_factors)
+    if len(sig) < 2:
+        extra = [f for f in ("dynamic_friction_pp", "dynamic_friction_pw") if f not in sig]
+        warnings.warn(f"screening found {sig or 'no friction'} significant; the response "
+                      f"surface adds {extra[:2 - len(sig)]} (two responses need two "
+                      f"parameters).", stacklevel=2)
+        sig = sig + extra[:2 - len(sig)]
+    return sig
+
+
+def response_surface(setup: CalibrationSetup, results: str | os.PathLike, *,
+                     factors: Sequence[str] = ("dynamic_friction_pp", "dynamic_friction_pw"),
+                     levels: Mapping[str, tuple[float, float]] | None = None,
+                     executor: Any = None, backend: str = "numba",
+                     progress: bool = True) -> xr.Dataset:
+    """Three-level full factorial of ``factors`` on the funnel (the paper's Table 8).
+
+    Other parameters stay at ``setup.fixed`` (set the calibrated
+    restitutions there first). Returns the campaign.
+    """
+    lv = dict(TABLE4_LEVELS if levels is None else levels)
+    unknown = [f for f in factors if f not in lv]
+    if unknown or not factors:
+        raise ValueError(f"The 'factors' parameter of response_surface must name contact "
+                         f"parameters with levels ({list(lv)}). Got {list(factors)!r} instead.")
+    space = [_contact_factor(f, *lv[f]) for f in factors]
+    design = doe.full_factorial(space, levels=3)
+    folder = Path(results) / setup.name / "response_surface"
+    fixed = {k: v for k, v in setup.fixed.items() if k not in factors}
+    return _campaign(design, FunnelTest(setup, backend), folder, setup, executor, progress,
+                     {"step": "response_surface",
+                      **{f"fixed_{k}": float(v) for k, v in fixed.items()}})
+
+
+# ---------------------------------------------------------------- step 4
+def solve_friction(rsm: xr.Dataset, measured: xr.Dataset, sample: Any, *,
+                   alpha: float = 0.05, level: float = 0.95, n_draws: int = 2000,
+                   seed: int = 0, rig_mass: float | None = None,
+                   reference: xr.Dataset | None = None) -> tuple[xr.Dataset, dict]:
+    """Joint AoR + discharge-time desirability solve on the fitted response surfaces.
+
+    Parameters
+    ----------
+    rsm : xarray.Dataset
+        The :func:`response_surface` campaign.
+    measured : xarray.Dataset
+        Funnel experiment (``graincal.experiments.load_funnel_experiment``);
+        the row of ``sample`` is used (at ``rig_mass`` if several masses).
+    rig_mass : float, optional
+        Mass the rig simulated [kg]. When it differs from the experiment's, the
+        measured discharge time is scaled by the mass ratio (a constant
+        discharge rate, as Beverloo's law has it) and the result says so.
+
+    Returns
+    -------
+    (xarray.Dataset, dict)
+        Dimension ``parameter``: ``value``, ``std``, ``low``, ``high``,
+        ``at_bound`` (fraction of the uncertainty draws on a bound),
+        ``desirability``; ``paper`` where given; and the fitted surfaces.
+    """
+    idx = np.flatnonzero((measured["sample"] == sample).values)
+    if idx.size == 0:
+        raise ValueError(f"solve_friction: the funnel experiment has no row for sample "
+                         f"{sample!r}; it has {sorted(set(measured['sample'].values.tolist()))}.")
+    if idx.size > 1:
+        masses = measured["mass_kg"].values[idx]
+        pick = idx[np.argmin(np.abs(masses - (rig_mass or masses.min())))]
+    else:
+        pick = idx[0]
+    row = measured.isel(condition=int(pick))
+    reps = int(row["repeats"]) if "repeats" in row else 3
+    m_exp = float(row["mass_kg"])
+    scale = 1.0 if rig_mass is None else float(rig_mass) / m_exp
+    targets = {"aor_deg": (float(row["aor_deg_mean"]), float(row["aor_deg_std"]) / math.sqrt(reps)),
+               "discharge_s": (float(row["discharge_s_mean"]) * scale,
+                               float(row["discharge_s_std"]) * scale / math.sqrt(reps))}
+    factors = [v for v in rsm.data_vars if rsm[v].attrs.get("role") == "factor"]
+    surfaces, left = {}, {}
+    for r in targets:
+        data_ok, left[r] = usable_runs(rsm, r)
+        if data_ok.sizes["run"] < len(factors) + 2:
+            raise ValueError(f"solve_friction: only {data_ok.sizes['run']} usable runs for {r} "
+                             f"({left[r]} gave no response); a surface in {len(factors)} "
+                             f"factors needs at least {len(factors) + 2}.")
+        surfaces[r] = ResponseSurface(factors=factors, order="auto", alpha=alpha).fit(data_ok, r)
+    sol = solve_desirability(surfaces, {r: Target(m) for r, (m, _) in targets.items()}, seed=seed)
+    unc = calibration_uncertainty(surfaces, targets, solution=sol.params, n_draws=n_draws,
+                                  level=level, seed=seed)
+    rows = []
+    for name, v in sol.params.items():
+        lo, hi = unc.interval[name]
+        rows.append({"parameter": name, "symbol": CONTACT_NAMES.get(name, name), "value": v,
+                     "std": unc.std[name], "low": lo, "high": hi,
+                     "at_bound": unc.at_bound[name], "desirability": sol.desirability,
+                     "paper": (float(reference[name].sel(sample=sample))
+                               if reference is not None and name in reference else math.nan)})
+    ds = xr.Dataset.from_dataframe(pd.DataFrame(rows).set_index("parameter"))
+    ds["value"].attrs.update(units="1", long_name="calibrated friction coefficient")
+    for r, (m, s) in targets.items():
+        ds.attrs[f"target_{r}"] = m
+        ds.attrs[f"target_{r}_std"] = s
+        ds.attrs[f"surface_{r}"] = surfaces[r].equation()
+        ds.attrs[f"order_{r}"] = surfaces[r].order_
+        ds.attrs[f"n_left_out_{r}"] = left[r]
+    ds.attrs.update(step="solve_friction", sample=str(sample), level=level,
+                    experiment_mass_kg=m_exp, discharge_target_scale=scale,
+                    message=sol.message)
+    return ds, surfaces
+
+
+# ---------------------------------------------------------------- all of it
+@dataclass
+class Calibration:
+    """The results of :func:`calibrate` for one sample (each also saved under ``folder``)."""
+
+    setup: CalibrationSetup
+    folder: Path
+    sweeps: dict[str, xr.Dataset]
+    restitution: xr.Dataset
+    screening: xr.Dataset
+    screening_results: dict
+    significant: list[str]
+    rsm: xr.Dataset
+    friction: xr.Dataset
+    surfaces: dict
+    wall_time_s: float = math.nan
+    measured_drop: xr.Dataset | None = None
+    measured_funnel: xr.Dataset | None = None
+    sample: Any = None
+    extra: dict = field(default_factory=dict)
+
+    def parameters(self) -> dict[str, float]:
+        """All six calibrated-or-fixed contact parameters of the final model."""
+        out = dict(self.setup.fixed)
+        for c in self.restitution["contact"].values:
+            out[str(self.restitution["factor"].sel(contact=c).values)] = float(
+                self.restitution["value"].sel(contact=c))
+        for p in self.friction["parameter"].values:
+            out[str(p)] = float(self.friction["value"].sel(parameter=p))
+        return out
+
+    def table(self) -> pd.DataFrame:
+        """Calibrated values with their intervals (restitutions and frictions)."""
+        a = self.restitution.to_dataframe().reset_index()[
+            ["factor", "symbol", "value", "std", "low", "high", "paper"]]
+        b = self.friction.to_dataframe().reset_index().rename(columns={"parameter": "factor"})[
+            ["factor", "symbol", "value", "std", "low", "high", "paper"]]
+        return pd.concat([a, b], ignore_index=True).set_index("factor")
+
+
+def calibrate(setup: CalibrationSetup, results: str | os.PathLike = "results", *,
+              measured_drop: xr.Dataset | None = None, measured_funnel: xr.Dataset | None = None,
+              sample: Any = None, executor: Any = None, backend: str = "numba",
+              alpha: float = 0.05, level: float = 0.95, n_draws: int = 2000, seed: int = 0,
+              progress: bool = True, max_factors: int = 2,
+              reference: Mapping[str, xr.Dataset] | None = None) -> Calibration:
+    """Run the paper's protocol end to end for one material or sample.
+
+    Restitution sweeps on both plates -> inversion at the measured bin
+    numbers -> screening of six parameters -> response surface of the
+    significant frictions (restitutions at their calibrated values) ->
+    desirability solve at the measured AoR and discharge time. Every step is
+    a resumable campaign under ``results/<setup.name>/``; the summary tables
+    go to ``restitution.nc`` and ``friction.nc`` there.
+
+    Parameters
+    ----------
+    measured_drop, measured_funnel : xarray.Dataset, optional
+        The lab data (``graincal.experiments`` loaders); default the embedded
+        Tables 1 and 2.
+    sample : label, optional
+        Which sample of the lab data; default: the ``maize-N`` setup's N.
+    """
+    import time
+
+    from . import experiments
+
+    t0 = time.perf_counter()
+    md = measured_drop if measured_drop is not None else experiments.embedded_drop_experiment()
+    mf = measured_funnel if measured_funnel is not None else \
+        experiments.embedded_funnel_experiment()
+    if sample is None:
+        tail = setup.name.rsplit("-", 1)[-1]
+        sample = int(tail) if tail.isdigit() else tail
+    ref = dict(reference or {})
+    folder = Path(results) / setup.name
+    sweeps = {c: restitution_sweep(setup, c, results, executor=executor, backend=backend,
+                                   progress=progress) for c in CONTACTS}
+    rest = calibrate_restitution(sweeps, md, sample, alpha=alpha, level=level,
+                                 reference=ref.get("restitution"))
+    _save(rest, folder / "restitution.nc")
+    cal = setup.with_fixed(**{str(rest["factor"].sel(contact=c).values):
+                              float(np.clip(rest["value"].sel(contact=c), 1e-3, 1.0))
+                              for c in rest["contact"].values})
+    scr, scr_res = screening(cal, results, alpha=alpha, executor=executor, backend=backend,
+                             progress=progress)
+    sig = rsm_factors(scr_res, max_factors=max_factors)
+    rsm = response_surface(cal, results, factors=sig, executor=executor, backend=backend,
+                           progress=progress)
+    fr, surfaces = solve_friction(rsm, mf, sample, alpha=alpha, level=level, n_draws=n_draws,
+                                  seed=seed, rig_mass=setup.funnel.mass,
+                                  reference=ref.get("friction"))
+    fr.attrs["significant"] = " ".join(sig)
+    _save(fr, folder / "friction.nc")
+    return Calibration(setup=cal, folder=folder, sweeps=sweeps, restitution=rest,
+                       screening=scr, screening_results=scr_res, significant=sig, rsm=rsm,
+                       friction=fr, surfaces=surfaces, wall_time_s=time.perf_counter() - t0,
+                       measured_drop=md, measured_funnel=mf, sample=sample)
+
+
+# ---------------------------------------------------------------- step 5
+def _condition_design(name: str, values: Sequence[float], units: str) -> xr.Dataset:
+    """A one-factor design listing ``values`` of a test condition (not a contact parameter)."""
+    v = np.array(sorted(set(float(x) for x in values)))
+    lo, hi = float(v.min()), float(v.max())
+    if hi == lo:
+        lo, hi = lo * 0.9, hi * 1.1
+    space = doe.FactorSpace([doe.Factor(name, lo, hi, units=units)])
+    coded = (2 * v - (lo + hi)) / (hi - lo)
+    return doe.design_dataset(space, coded[:, None], "validation_conditions",
+                              natural=v[:, None])
+
+
+def validate(setup: CalibrationSetup, parameters: Mapping[str, float],
+             results: str | os.PathLike, *, measured_drop: xr.Dataset | None = None,
+             measured_funnel: xr.Dataset | None = None, sample: Any = None,
+             executor: Any = None, backend: str = "numba",
+             progress: bool = True) -> pd.DataFrame:
+    """Run the calibrated model at the lab's conditions and compare (the paper's Eq. 3).
+
+    Every drop condition (contact x kernel ``count``) and funnel condition
+    (``mass_kg``) of ``sample`` in the measured data is simulated once with
+    ``parameters`` (a resumable campaign per test under
+    ``results/<material>/validate_*``). Returns
+    ``graincal.experiments.relative_error_table``: per condition and
+    observable the measured and simulated values, the relative error [%] and
+    the standardised residual ``z``; also saved as ``validation.nc``.
+    """
+    from . import experiments
+
+    cal = setup.with_fixed(**{k: float(v) for k, v in parameters.items() if k in CONTACT_NAMES})
+    tables = []
+
+    def pick(ds):
+        if sample is None:
+            return ds
+        return ds.isel(condition=np.flatnonzero((ds["sample"] == sample).values))
+
+    if measured_drop is not None:
+        d = pick(measured_drop)
+        rows = []
+        for c in sorted(set(d["contact"].values.tolist())):
+            counts = d["count"].values[(d["contact"] == c).values]
+            camp = _campaign(_condition_design("count", counts, "1"),
+                             DropTest(cal, CONTACTS[c][0], backend), 
+                             Path(results) / setup.name / f"validate_drop_{c}", cal, executor,
+                             progress, {"step": "validate", "contact": c})
+            for i in range(camp.sizes["run"]):
+                rows.append({"contact": c, "count": int(round(float(camp["count"][i]))),
+                             "avg_bin": float(camp["avg_bin"][i])})
+        sd = pd.DataFrame(rows)
+        if sample is not None:
+            sd["sample"] = sample
+        tables.append(experiments.relative_error_table(sd, d))
+    if measured_funnel is not None:
+        f = pick(measured_funnel)
+        camp = _campaign(_condition_design("mass_kg", f["mass_kg"].values, "kg"),
+                         FunnelTest(cal, backend), Path(results) / setup.name /
+                         "validate_funnel", cal, executor, progress, {"step": "validate"})
+        bad = ~np.isfinite(camp["discharge_s"].values) | np.isin(camp["status"].values,
+                                                                   ["failed", "missing"])
+        if bad.any():
+            raise ValueError(f"validate: the funnel gave no discharge time at "
+                             f"{camp['mass_kg'].values[bad].tolist()} kg "
+                             f"({camp['status_reason'].values[bad].tolist()} "
+                             f"{camp['error'].values[bad].tolist()}).")
+        sf = pd.DataFrame({"mass_kg": camp["mass_kg"].values,
+                           "discharge_s": camp["discharge_s"].values})
+        if np.isfinite(camp["aor_deg"].values).all():
+            sf["aor_deg"] = camp["aor_deg"].values
+        else:
+            warnings.warn("validate: some funnel runs built no heap "
+                          f"({camp['status_reason'].values.tolist()}); the AoR is left out "
+                          "of the comparison.", stacklevel=2)
+        if sample is not None:
+            sf["sample"] = sample
+        tables.append(experiments.relative_error_table(sf, f))
+    if not tables:
+        raise ValueError("validate: give measured_drop and/or measured_funnel to compare with.")
+    out = pd.concat(tables, ignore_index=True)
+    _save(xr.Dataset.from_dataframe(out.reset_index(drop=True)),
+          Path(results) / setup.name / "validation.nc")
+    return out

@@ -1,0 +1,329 @@
+"""What a calibration simulates: the particle, its materials, the rigs and the fidelity preset.
+
+A :class:`CalibrationSetup` is everything the protocol needs to run the two
+virtual lab tests for one material: the particle template (a convex
+polyhedral kernel or any :class:`dem.ParticleTemplate`), the particle and
+wall materials, the drop and funnel rigs, the stiffness softening of each
+test and the contact parameters that stay fixed while others are swept.
+:func:`maize_setup` builds it for the embedded maize samples; a new material
+builds one directly (``notebooks/05_new_material.ipynb``).
+
+Fidelity presets (:data:`PRESETS`) say how faithful and how costly the
+simulated tests are; the preset's name is recorded with every result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+import dem
+from dem.rigs import DropRig, FunnelRig
+
+__all__ = ["Preset", "PRESETS", "CalibrationSetup", "maize_setup", "maize_kernel",
+           "CONTACT_NAMES"]
+
+#: The six contact parameters of the protocol (physics names) and their paper symbols.
+CONTACT_NAMES: dict[str, str] = {
+    "static_friction_pp": "pps", "dynamic_friction_pp": "ppd", "restitution_pp": "CP",
+    "static_friction_pw": "pbs", "dynamic_friction_pw": "pbd", "restitution_pw": "CB",
+}
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A fidelity preset of the virtual tests.
+
+    Parameters
+    ----------
+    name : str
+    array_distance : float
+        Section-method array distance of the kernel model [m].
+    softening_drop, softening_funnel : float
+        Stiffness softening factor of each test (0, 1].
+    drop : dict
+        :class:`dem.rigs.DropRig` fields that the preset sets (e.g. ``count``).
+    funnel : dict
+        :class:`dem.rigs.FunnelRig` fields that the preset sets.
+    restitution_step : float
+        Step of the restitution sweeps (the paper: 0.05 from 0.10 to 0.90).
+    screening : {"fractional_factorial", "plackett_burman"}
+        Screening design of the six contact parameters: the paper's 16-run
+        2^(6-2) (E = ABC, F = BCD), or a 12-run Plackett-Burman (5 residual
+        degrees of freedom for the main-effects ANOVA).
+    polygon_tolerance : float or None
+        Douglas-Peucker tolerance of the section polygons [m] (None: the
+        section method's default).
+    rounding_radius : float or None
+        Rounding radius of the polyhedral kernel [m] (None: the engine's default,
+        5% of the smallest extent). Soft springs need a larger one: the contact is
+        exact while the overlap stays below the two radii.
+    normal_law : str
+        Normal contact law key (``dem.available_laws()``).
+    law_parameters : dict
+        Law parameters of every interaction (e.g. ``tangential_stiffness_ratio``).
+    """
+
+    name: str
+    array_distance: float
+    softening_drop: float
+    softening_funnel: float
+    drop: Mapping[str, Any] = field(default_factory=dict)
+    funnel: Mapping[str, Any] = field(default_factory=dict)
+    restitution_step: float = 0.05
+    screening: str = "fractional_factorial"
+    polygon_tolerance: float | None = None
+    rounding_radius: float | None = None
+    normal_law: str = "hysteretic_linear_spring"
+    law_parameters: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def laws(self) -> dem.ContactLaws:
+        return dem.ContactLaws(normal=self.normal_law)
+
+    def as_attrs(self) -> dict[str, Any]:
+        d = asdict(self)
+        out = {f"preset_{k}": v for k, v in d.items() if not isinstance(v, dict)}
+        out.update({f"preset_drop_{k}": v for k, v in d["drop"].items()})
+        out.update({f"preset_funnel_{k}": v for k, v in d["funnel"].items()})
+        out.update({f"preset_law_{k}": v for k, v in d["law_parameters"].items()})
+        out = {k: ("none" if v is None else v) for k, v in out.items()}
+        out["preset"] = self.name
+        return out
+
+
+#: ``quick``: a coarse kernel model (1.5 mm array distance, 0.5 mm polygon tolerance: 31
+#: vertices), the linear spring-dashpot normal law (its stable step does not shrink as e
+#: at low restitution, as the hysteretic spring's unloading branch K/e^2 makes it),
+#: springs softened 1000x in the funnel and 100x in the drop test, a rounding radius of
+#: 0.6 mm (overlaps reach 0.45 mm at these stiffnesses; with the default 0.22 mm the cores
+#: met, and two of 12 screening runs blew up in the fallback contact), 150 kernels
+#: per drop run released 0.06 s apart, a restitution step of 0.10, a 12-run
+#: Plackett-Burman screening instead of the paper's 16 runs, and 0.25 kg in the funnel. Its discharge time is compared with the experiment's scaled by the mass ratio
+#: (a constant discharge rate, Beverloo's law); its smaller heap stands about 2.5 deg
+#: lower than a 0.45 kg one (measured, graincal/data/rigs.md).
+#: ``paper``: the paper's 0.5 mm kernel model, the hysteretic spring, Rocky's tangential
+#: stiffness ratio of 1, 300 kernels at the paper's 0.005 kg/s, the 0.05 step, its 16-run
+#: screening, 0.45 kg; springs softened 10x in the drop test and 1000x in the funnel (the
+#: paper does not state its softening; the hysteretic spring's unloading stiffness K/e^2
+#: makes the funnel's stable step at e = 0.1 ten times shorter than at e = 1, so a stiffer
+#: funnel is out of reach here: see graincal/data/rigs.md), and the same 0.6 mm rounding
+#: radius as ``quick`` for the same reason.
+PRESETS: dict[str, Preset] = {
+    "quick": Preset("quick", array_distance=1.5e-3, softening_drop=0.01,
+                    softening_funnel=0.001, polygon_tolerance=0.5e-3, rounding_radius=0.6e-3,
+                    drop={"count": 150, "release_interval": 0.06},
+                    funnel={"mass": 0.25, "frame_interval": 0.01, "discharge_window": 1.7},
+                    screening="plackett_burman",
+                    restitution_step=0.10, normal_law="linear_spring_dashpot"),
+    "paper": Preset("paper", array_distance=0.5e-3, softening_drop=0.1,
+                    softening_funnel=0.001, rounding_radius=0.6e-3,
+                    drop={"count": 300, "release_interval": 0.0767},
+                    funnel={"mass": 0.45, "frame_interval": 0.005},
+                    restitution_step=0.05),
+}
+
+
+def _preset(preset: str | Preset) -> Preset:
+    if isinstance(preset, Preset):
+        return preset
+    if preset not in PRESETS:
+        raise ValueError(f"The 'preset' parameter must be one of {sorted(PRESETS)} or a "
+                         f"graincal.Preset. Got {preset!r} instead.")
+    return PRESETS[preset]
+
+
+def maize_kernel(array_distance: float = 0.5e-3, *, tolerance: float | None = None,
+                 rounding_radius: float | None = None, volume: float = 293.52e-9,
+                 length: float = 12.56e-3, width: float = 8.52e-3, thickness: float = 4.42e-3,
+                 shape: str = "wedge", seed: int = 1) -> dem.Polyhedron:
+    """The uniform maize kernel of the paper's simulations, as a :class:`dem.Polyhedron`.
+
+    A synthetic sample-2 kernel scan (``particles.synthetic_kernel``; the
+    paper's mean L, W, T, V of 20 scanned kernels) built into a convex model
+    by the section method at ``array_distance`` [m], then scaled uniformly so
+    that its volume is the scanned one (the hull of the sections loses 3-8%
+    of the volume, which would otherwise make the kernel that much lighter).
+    """
+    import particles
+
+    scan = particles.synthetic_kernel(shape, length=length, width=width, thickness=thickness,
+                                      volume=volume, seed=seed)
+    model = particles.section_method(scan, array_distance=array_distance, tolerance=tolerance)
+    raw = dem.Polyhedron(model.vertices, "maize")
+    return dem.Polyhedron(model.vertices * (volume / raw.volume) ** (1.0 / 3.0), "maize",
+                          rounding_radius=rounding_radius)
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationSetup:
+    """Everything the virtual lab tests of one material need.
+
+    Parameters
+    ----------
+    name : str
+        Label of the material or sample (e.g. ``"maize-2"``), recorded with results.
+    template : dem.ParticleTemplate
+        The particle, of material ``material.name``.
+    material, wall : dem.Material
+        Particle material and the material of the rigs (impact plate 1, funnel, plate).
+    drop, funnel : DropRig, FunnelRig
+        The rigs (``drop.plate`` is switched by the protocol).
+    preset : Preset
+    fixed : dict
+        Contact parameters (physics names of :data:`CONTACT_NAMES`) used
+        where a run does not set them, e.g. the frictions during the
+        restitution sweeps.
+    laws : dem.ContactLaws or None
+        None: the preset's laws.
+    threads : int
+        Threads per run (1 when a campaign runs several at once).
+    rolling_resistance : float
+        Rolling resistance coefficient of every contact [-] (not calibrated;
+        a shape proxy for round particles, Wensrich & Katterfeld 2012,
+        doi:10.1016/j.powtec.2011.10.057). Above 0 the default laws use
+        the constant-moment rolling model.
+    """
+
+    name: str
+    template: Any
+    material: dem.Material
+    wall: dem.Material
+    drop: DropRig
+    funnel: FunnelRig
+    preset: Preset
+    fixed: Mapping[str, float]
+    laws: dem.ContactLaws | None = None
+    threads: int = 1
+    rolling_resistance: float = 0.0
+
+    def __post_init__(self) -> None:
+        missing = [k for k in CONTACT_NAMES if k not in self.fixed]
+        if missing:
+            raise ValueError(f"The 'fixed' parameter of CalibrationSetup must give every "
+                             f"contact parameter; missing {missing}.")
+        unknown = [k for k in self.fixed if k not in CONTACT_NAMES]
+        if unknown:
+            raise ValueError(f"The 'fixed' parameter of CalibrationSetup names unknown "
+                             f"parameters {unknown}; known: {list(CONTACT_NAMES)}.")
+        if not (isinstance(self.rolling_resistance, (int, float)) and
+                0 <= self.rolling_resistance < math.inf):
+            raise ValueError(f"The 'rolling_resistance' parameter of CalibrationSetup must be a "
+                             f"finite number >= 0. Got {self.rolling_resistance!r} instead.")
+        for k, v in self.fixed.items():
+            hi = 1.0 if k.startswith("restitution") else math.inf
+            lo = 1e-3 if k.startswith("restitution") else 0.0
+            if not (isinstance(v, (int, float, np.floating)) and lo <= float(v) <= hi):
+                raise ValueError(f"The {k!r} entry of CalibrationSetup.fixed must be a number "
+                                 f"in [{lo:g}, {hi:g}]. Got {v!r} instead.")
+
+    @property
+    def contact_laws(self) -> dem.ContactLaws:
+        """The scene's contact laws: ``laws``, or the preset's."""
+        if self.laws is not None:
+            return self.laws
+        if self.rolling_resistance > 0:
+            return dem.ContactLaws(normal=self.preset.normal_law, rolling="constant_moment")
+        return self.preset.laws
+
+    @property
+    def skin(self) -> float | None:
+        """Neighbour-list skin of the runs [m]: 6% of the equivalent diameter for a
+        polyhedron (flat kernels have many bounding-sphere neighbours that never touch; in
+        a settled bed of 261 kernels a 0.5 mm skin ran 1.8 times faster than the engine's
+        default of 30%, 2.5 mm), the engine's default for spheres."""
+        if isinstance(self.template, dem.Sphere):
+            return None
+        return 0.06 * self.template.equivalent_diameter
+
+    def with_fixed(self, **values: float) -> "CalibrationSetup":
+        """A copy with some fixed contact parameters replaced."""
+        return replace(self, fixed={**self.fixed, **values})
+
+    def contact(self, point: Mapping[str, float]) -> dict[str, float]:
+        """The six contact parameters of a run: ``fixed`` overridden by ``point``."""
+        unknown = [k for k in point if k not in CONTACT_NAMES]
+        if unknown:
+            raise ValueError(f"A design point names {unknown}, which are not contact "
+                             f"parameters of the protocol ({list(CONTACT_NAMES)}).")
+        return {**{k: float(v) for k, v in self.fixed.items()},
+                **{k: float(v) for k, v in point.items()}}
+
+    def interactions(self, point: Mapping[str, float]) -> tuple[dem.Interaction, dem.Interaction]:
+        c = self.contact(point)
+        p = self.material.name
+        lp = dict(self.preset.law_parameters)
+        mu_r = float(self.rolling_resistance)
+        pp = dem.Interaction(p, p, c["restitution_pp"], c["static_friction_pp"],
+                             c["dynamic_friction_pp"], mu_r, law_parameters=lp)
+        pw = dem.Interaction(p, self.wall.name, c["restitution_pw"], c["static_friction_pw"],
+                             c["dynamic_friction_pw"], mu_r, law_parameters=dict(lp))
+        return pp, pw
+
+    def attrs(self) -> dict[str, Any]:
+        """Everything that decides a run's outcome besides the design point, as flat attrs
+        (a campaign refuses to resume in a folder made with different ones)."""
+        out = {"material": self.name, "particle_density": self.material.density,
+               "youngs_modulus": self.material.youngs_modulus,
+               "poisson_ratio": self.material.poisson_ratio,
+               "wall_material": self.wall.name, "wall_density": self.wall.density,
+               "wall_youngs_modulus": self.wall.youngs_modulus,
+               "particle": repr(self.template), "particle_volume": self.template.volume,
+               "particle_bounding_radius": self.template.bounding_radius,
+               "laws": str(self.contact_laws), "threads": self.threads,
+               "rolling_resistance": float(self.rolling_resistance)}
+        out.update(self.preset.as_attrs())
+        for prefix, rig in (("drop", self.drop), ("funnel", self.funnel)):
+            for k, v in asdict(rig).items():
+                if k != "plate":
+                    out[f"{prefix}_{k}"] = "none" if v is None else v
+        out.update({f"fixed_{k}": float(v) for k, v in self.fixed.items()})
+        return out
+
+
+def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
+                density: str = "particle", drop: DropRig | None = None,
+                funnel: FunnelRig | None = None, template: Any = None,
+                fixed: Mapping[str, float] | None = None) -> CalibrationSetup:
+    """The setup of one embedded maize sample (Table 3 material, our default rigs).
+
+    Parameters
+    ----------
+    sample : {1, 2, 3}
+    preset : "quick", "paper" or a Preset
+    density : {"particle", "bulk"}
+        Kernel density choice (see ``graincal.data.maize_sample``).
+    drop, funnel : rigs, optional
+        Defaults: the rigs of ``graincal/data/rigs.md`` with the preset's fields.
+    template : dem.ParticleTemplate, optional
+        Default: :func:`maize_kernel` at the preset's array distance.
+    fixed : dict, optional
+        Contact parameters held fixed (defaults: the paper's Table 8 static
+        frictions pps = 0.31, pbs = 0.40, its Table 5 restitutions of the
+        sample, and mid-range dynamic frictions ppd = 0.25, pbd = 0.35).
+    """
+    from graincal import data
+
+    p = _preset(preset)
+    props = data.maize_sample(sample, density=density)
+    mat = dem.Material(**props.as_material_kwargs())
+    steel_row = data.load_table("wall_material")
+    steel = dem.Material("steel", float(steel_row["density"].values.ravel()[0]),
+                         float(steel_row["youngs_modulus"].values.ravel()[0]) * 1e6,
+                         float(steel_row["poisson_ratio"].values.ravel()[0]))
+    t5 = data.load_table("table5").sel(sample=sample)
+    base = {"static_friction_pp": 0.31, "dynamic_friction_pp": 0.25,
+            "restitution_pp": float(t5["restitution_pp"]),
+            "static_friction_pw": 0.40, "dynamic_friction_pw": 0.35,
+            "restitution_pw": float(t5["restitution_pw"])}
+    base.update(fixed or {})
+    tmpl = template if template is not None else maize_kernel(
+        p.array_distance, tolerance=p.polygon_tolerance, rounding_radius=p.rounding_radius)
+    return CalibrationSetup(
+        name=f"maize-{sample}", template=tmpl, material=mat, wall=steel,
+        drop=drop if drop is not None else DropRig(**p.drop),
+        funnel=funnel if funnel is not None else FunnelRig(**p.funnel),
+        preset=p, fixed=base)
