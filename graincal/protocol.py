@@ -99,7 +99,8 @@ class DropTest:
         scene = rig.scene(s.template, s.material, s.wall, pp, pw,
                           softening_factor=s.preset.softening_drop, laws=s.contact_laws,
                           seed=seed)
-        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin),
+        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin,
+                                          safe_fraction=s.safe_fraction(point)),
                       backend=self.backend)
         out = rig.measure(run)
         status, reason = "ok", ""
@@ -129,7 +130,8 @@ class FunnelTest:
         scene = rig.scene(s.template, s.material, s.wall, pp, pw,
                           softening_factor=s.preset.softening_funnel, laws=s.contact_laws,
                           seed=seed)
-        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin),
+        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin,
+                                          safe_fraction=s.safe_fraction(point)),
                       backend=self.backend)
         out = rig.measure(run)
         out.attrs.update(backend=self.backend, preset=s.preset.name, material=s.name,
@@ -294,7 +296,7 @@ def screening(setup: CalibrationSetup, results: str | os.PathLike, *,
         data_ok, left = usable_runs(camp, r)
         if left:
             warnings.warn(f"screening: {left} of {camp.sizes['run']} runs gave no {r} "
-                          f"(status {sorted(set(camp['status'].values) - {'ok'})}); the "
+                          f"(status {sorted(set(camp['status'].values.tolist()) - {'ok'})}); the "
                           f"ANOVA uses the other {data_ok.sizes['run']}.", stacklevel=2)
         try:
             out[r] = screen(data_ok, r, alpha=alpha)

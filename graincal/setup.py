@@ -116,7 +116,7 @@ PRESETS: dict[str, Preset] = {
     "quick": Preset("quick", array_distance=1.5e-3, softening_drop=0.01,
                     softening_funnel=0.001, polygon_tolerance=0.5e-3, rounding_radius=0.6e-3,
                     drop={"count": 150, "release_interval": 0.06},
-                    funnel={"mass": 0.25, "frame_interval": 0.01, "discharge_window": 1.7},
+                    funnel={"mass": 0.25, "frame_interval": 0.01, "discharge_window": 1.9},
                     screening="plackett_burman",
                     restitution_step=0.10, normal_law="linear_spring_dashpot"),
     "paper": Preset("paper", array_distance=0.5e-3, softening_drop=0.1,
@@ -228,6 +228,23 @@ class CalibrationSetup:
         if self.rolling_resistance > 0:
             return dem.ContactLaws(normal=self.preset.normal_law, rolling="constant_moment")
         return self.preset.laws
+
+    def safe_fraction(self, point: Mapping[str, float]) -> float:
+        """Fraction of the critical step for a run at ``point``.
+
+        0.2, except 0.1 for the spring-dashpot law when a restitution is below
+        0.3: in a dense bed a particle's n contacts add their springs and their
+        dashpots, so the damping ratio grows as sqrt(n), and the stable step of a
+        heavily damped contact shrinks faster than the single-contact limit
+        allows. (Measured: two of six quick-preset screening runs with
+        e_pp = 0.1 blew up in the settling funnel bed at 0.2 of the step; the
+        same run is stable at 0.1.)
+        """
+        c = self.contact(point)
+        if self.contact_laws.normal == "linear_spring_dashpot" and \
+                min(c["restitution_pp"], c["restitution_pw"]) < 0.3:
+            return 0.1
+        return 0.2
 
     @property
     def skin(self) -> float | None:

@@ -175,3 +175,27 @@ def test_validate_reports_eq3_against_measured_counts(tmp_path):
     np.testing.assert_allclose(table["relative_error_pct"], np.abs(sim - 3.0) / 3.0 * 100)
     # no scatter: both counts land every sphere in the same bin
     assert sim[0] == sim[1]
+
+
+def test_report_shows_the_regression_the_contours_and_the_calibrated_table(tmp_path):
+    """The report's figures are written and its tables carry the calibrated values."""
+    from graincal.protocol import Calibration
+    from graincal.report import write_report
+
+    x = np.linspace(0.1, 0.9, 9)
+    sweeps = {"p-w": _sweep(x, 1.0 + 4.0 * x)}
+    rest = calibrate_restitution(sweeps, _drop_measured(3.8), 2)
+    fr, surfaces = solve_friction(_table8_campaign(2), graincal.embedded_funnel_experiment(), 2,
+                                  n_draws=200, reference=data.load_table("table10"))
+    cal = Calibration(setup=_sphere_setup(), folder=tmp_path / "maize-2", sweeps=sweeps,
+                      restitution=rest, screening=None, screening_results=None,
+                      significant=["dynamic_friction_pp", "dynamic_friction_pw"],
+                      rsm=_table8_campaign(2), friction=fr, surfaces=surfaces)
+    path = write_report([cal], tmp_path)
+    text = path.read_text()
+    for png in ("maize-2_restitution.png", "maize-2_contours.png"):
+        assert f"]({png})" in text
+        assert (tmp_path / png).stat().st_size > 10_000
+    assert "| CB | 0.700 |" in text                       # 1 + 4 e = 3.8
+    ppd = float(fr["value"].sel(parameter="dynamic_friction_pp"))
+    assert f"| ppd | {ppd:.3f} |" in text and abs(ppd - 0.377) < 0.003

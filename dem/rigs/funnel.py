@@ -175,14 +175,14 @@ class FunnelRig:
 
     mass: float = 0.45
     upper_diameter: float = 0.100
-    outlet_diameter: float = 0.040
+    outlet_diameter: float = 0.036
     cone_half_angle: float = 30.0
     sleeve_height: float = 0.130
     outlet_height: float = 0.120
     base_diameter: float = 0.300
     baffle_speed: float = 1.0
     settle_time: float = 0.40
-    discharge_window: float = 3.2
+    discharge_window: float = 3.5
     discharge_fraction: float = 0.99
     sectors: int = 8
     segments: int = 32
