@@ -74,6 +74,26 @@ def _save(ds: xr.Dataset, path: Path) -> Path:
 
 
 # ---------------------------------------------------------------- evaluators
+def _run_with_retry(scene, rig, setup: CalibrationSetup, point, seed: int, backend: str):
+    """Run ``scene``; if it blows up, run it once more at half the step fraction.
+
+    Returns (run, message): the message says what blew up and that the run was
+    repeated ("" when it was not). A second blow-up raises the engine's
+    :class:`dem.SimulationError`, which the campaign records as a failed run.
+    (Measured on the quick preset: about one funnel run in four blew up in the
+    dense bed of flat polyhedra at 0.2 of the critical step.)
+    """
+    frac = setup.safe_fraction(point)
+    try:
+        return dem.run(scene, rig.run_spec(seed=seed, threads=setup.threads, skin=setup.skin,
+                                           safe_fraction=frac), backend=backend), ""
+    except dem.SimulationError as exc:
+        first = str(exc).split(";")[0]
+    run = dem.run(scene, rig.run_spec(seed=seed, threads=setup.threads, skin=setup.skin,
+                                      safe_fraction=frac / 2), backend=backend)
+    return run, f"{first}; repeated at {frac / 2:g} of the critical step"
+
+
 @dataclass
 class DropTest:
     """Campaign evaluator: one drop-test run on ``plate`` at a design point.
@@ -99,14 +119,13 @@ class DropTest:
         scene = rig.scene(s.template, s.material, s.wall, pp, pw,
                           softening_factor=s.preset.softening_drop, laws=s.contact_laws,
                           seed=seed)
-        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin,
-                                          safe_fraction=s.safe_fraction(point)),
-                      backend=self.backend)
+        run, retried = _run_with_retry(scene, rig, s, point, seed, self.backend)
         out = rig.measure(run)
         status, reason = "ok", ""
         if int(out["n_counted"]) == 0:
             status, reason = "no_landing", "no kernel reached the bins"
         out.attrs.update(status=status, status_reason=reason, backend=self.backend,
+                         retried_after_blow_up=retried,
                          preset=s.preset.name, material=s.name,
                          time_step=float(run.attrs.get("time_step", math.nan)))
         return out.drop_vars("landing_x")
@@ -130,11 +149,9 @@ class FunnelTest:
         scene = rig.scene(s.template, s.material, s.wall, pp, pw,
                           softening_factor=s.preset.softening_funnel, laws=s.contact_laws,
                           seed=seed)
-        run = dem.run(scene, rig.run_spec(seed=seed, threads=s.threads, skin=s.skin,
-                                          safe_fraction=s.safe_fraction(point)),
-                      backend=self.backend)
+        run, retried = _run_with_retry(scene, rig, s, point, seed, self.backend)
         out = rig.measure(run)
-        out.attrs.update(backend=self.backend, preset=s.preset.name, material=s.name,
+        out.attrs.update(retried_after_blow_up=retried, backend=self.backend, preset=s.preset.name, material=s.name,
                          time_step=float(run.attrs.get("time_step", math.nan)))
         return out
 
@@ -582,7 +599,7 @@ def validate(setup: CalibrationSetup, parameters: Mapping[str, float],
         for c in sorted(set(d["contact"].values.tolist())):
             counts = d["count"].values[(d["contact"] == c).values]
             camp = _campaign(_condition_design("count", counts, "1"),
-                             DropTest(cal, CONTACTS[c][0], backend), 
+                             DropTest(cal, CONTACTS[c][0], backend),
                              Path(results) / setup.name / f"validate_drop_{c}", cal, executor,
                              progress, {"step": "validate", "contact": c})
             for i in range(camp.sizes["run"]):

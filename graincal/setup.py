@@ -99,10 +99,11 @@ class Preset:
 #: vertices), the linear spring-dashpot normal law (its stable step does not shrink as e
 #: at low restitution, as the hysteretic spring's unloading branch K/e^2 makes it),
 #: springs softened 1000x in the funnel and 100x in the drop test, a rounding radius of
-#: 0.6 mm (overlaps reach 0.45 mm at these stiffnesses; with the default 0.22 mm the cores
-#: met, and two of 12 screening runs blew up in the fallback contact), 150 kernels
-#: per drop run released 0.06 s apart, a restitution step of 0.10, a 12-run
-#: Plackett-Burman screening instead of the paper's 16 runs, and 0.25 kg in the funnel. Its discharge time is compared with the experiment's scaled by the mass ratio
+#: 0.6 mm (impacts at 1.5 m/s overlap by about 0.45 mm at these stiffnesses, twice the
+#: default 0.22 mm, where the cores would meet and the contact fall back to the face
+#: normal), 150 kernels per drop run released 0.06 s apart, a restitution step of 0.10,
+#: a 12-run Plackett-Burman screening instead of the paper's 16 runs, and 0.25 kg in the
+#: funnel. Its discharge time is compared with the experiment's scaled by the mass ratio
 #: (a constant discharge rate, Beverloo's law); its smaller heap stands about 2.5 deg
 #: lower than a 0.45 kg one (measured, graincal/data/rigs.md).
 #: ``paper``: the paper's 0.5 mm kernel model, the hysteretic spring, Rocky's tangential
@@ -236,9 +237,10 @@ class CalibrationSetup:
         0.3: in a dense bed a particle's n contacts add their springs and their
         dashpots, so the damping ratio grows as sqrt(n), and the stable step of a
         heavily damped contact shrinks faster than the single-contact limit
-        allows. (Measured: two of six quick-preset screening runs with
-        e_pp = 0.1 blew up in the settling funnel bed at 0.2 of the step; the
-        same run is stable at 0.1.)
+        allows. (Measured: three of the six quick-preset screening runs with
+        e_pp = 0.1 blew up in the settling funnel bed at 0.2 of the step, the
+        kinetic energy growing a hundredfold in 0.01 s; one of them rerun at 0.1
+        stayed stable.)
         """
         c = self.contact(point)
         if self.contact_laws.normal == "linear_spring_dashpot" and \

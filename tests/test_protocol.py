@@ -199,3 +199,30 @@ def test_report_shows_the_regression_the_contours_and_the_calibrated_table(tmp_p
     assert "| CB | 0.700 |" in text                       # 1 + 4 e = 3.8
     ppd = float(fr["value"].sel(parameter="dynamic_friction_pp"))
     assert f"| ppd | {ppd:.3f} |" in text and abs(ppd - 0.377) < 0.003
+
+
+def test_a_blown_up_run_is_repeated_once_at_half_the_step(monkeypatch):
+    """The evaluators repeat a run that blew up at half the step fraction, say so in the
+    result, and let a second blow-up through (the campaign records it as failed)."""
+    import graincal.protocol as protocol
+    from graincal.protocol import DropTest
+
+    real = dem.run
+    fractions = []
+
+    def flaky(scene, spec, backend="numba", fail=(True,)):
+        fractions.append(spec.safe_fraction)
+        if len(fractions) <= len(fail) and fail[len(fractions) - 1]:
+            raise dem.SimulationError("The run blew up at step 7 (t = 0.1 s): NaN; check it")
+        return real(scene, spec, backend)
+
+    monkeypatch.setattr(protocol.dem, "run", flaky)
+    out = DropTest(_sphere_setup())({"restitution_pw": 0.5}, 0)
+    assert fractions == [0.2, 0.1]
+    assert "repeated at 0.1 of the critical step" in out.attrs["retried_after_blow_up"]
+    assert int(out["n_counted"]) == 2
+    fractions.clear()
+    monkeypatch.setattr(protocol.dem, "run",
+                        lambda sc, sp, backend="numba": flaky(sc, sp, backend, (True, True)))
+    with pytest.raises(dem.SimulationError):
+        DropTest(_sphere_setup())({"restitution_pw": 0.5}, 0)

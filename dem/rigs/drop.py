@@ -214,7 +214,6 @@ class DropRig:
         """
         pos = run["position"].values
         vel = run["velocity"].values
-        t = run["time"].values
         cc = run["contact_count"].values if "contact_count" in run else None
         g = 9.81
         landing = []
