@@ -74,6 +74,21 @@ def _save(ds: xr.Dataset, path: Path) -> Path:
 
 
 # ---------------------------------------------------------------- evaluators
+def _simulate(setup: CalibrationSetup, rig, point: Mapping[str, float], seed: int,
+              softening: float, backend: str) -> xr.Dataset:
+    """Build ``rig``'s scene at ``point``, run it (repeating a blow-up once) and measure it;
+    the measurement's attrs get the backend, preset, material, step and retry note."""
+    pp, pw = setup.interactions(point)
+    scene = rig.scene(setup.template, setup.material, setup.wall, pp, pw,
+                      softening_factor=softening, laws=setup.contact_laws, seed=seed)
+    run, retried = _run_with_retry(scene, rig, setup, point, seed, backend)
+    out = rig.measure(run)
+    out.attrs.update(retried_after_blow_up=retried, backend=backend,
+                     preset=setup.preset.name, material=setup.name,
+                     time_step=float(run.attrs.get("time_step", math.nan)))
+    return out
+
+
 def _run_with_retry(scene, rig, setup: CalibrationSetup, point, seed: int, backend: str):
     """Run ``scene``; if it blows up, run it once more at half the step fraction.
 
@@ -99,8 +114,8 @@ class DropTest:
     """Campaign evaluator: one drop-test run on ``plate`` at a design point.
 
     The point's contact parameters override ``setup.fixed``; a ``count``
-    entry sets the number of kernels released. Picklable (a worker process rebuilds the scene from it). Returns the
-    rig's measurement (:meth:`dem.rigs.DropRig.measure`) with the run's
+    entry sets the number of kernels released. Picklable (a worker process
+    rebuilds the scene from it). Returns the rig's measurement (:meth:`dem.rigs.DropRig.measure`) with the run's
     backend, preset and step in its attrs.
     """
 
@@ -115,19 +130,11 @@ class DropTest:
         count = point.pop("count", self.count)
         rig = replace(s.drop, plate=self.plate,
                       **({"count": int(round(count))} if count else {}))
-        pp, pw = s.interactions(point)
-        scene = rig.scene(s.template, s.material, s.wall, pp, pw,
-                          softening_factor=s.preset.softening_drop, laws=s.contact_laws,
-                          seed=seed)
-        run, retried = _run_with_retry(scene, rig, s, point, seed, self.backend)
-        out = rig.measure(run)
+        out = _simulate(s, rig, point, seed, s.preset.softening_drop, self.backend)
         status, reason = "ok", ""
         if int(out["n_counted"]) == 0:
             status, reason = "no_landing", "no kernel reached the bins"
-        out.attrs.update(status=status, status_reason=reason, backend=self.backend,
-                         retried_after_blow_up=retried,
-                         preset=s.preset.name, material=s.name,
-                         time_step=float(run.attrs.get("time_step", math.nan)))
+        out.attrs.update(status=status, status_reason=reason)
         return out.drop_vars("landing_x")
 
 
@@ -145,15 +152,7 @@ class FunnelTest:
         point = dict(point)
         mass = point.pop("mass_kg", self.mass)
         rig = s.funnel if mass is None else replace(s.funnel, mass=float(mass))
-        pp, pw = s.interactions(point)
-        scene = rig.scene(s.template, s.material, s.wall, pp, pw,
-                          softening_factor=s.preset.softening_funnel, laws=s.contact_laws,
-                          seed=seed)
-        run, retried = _run_with_retry(scene, rig, s, point, seed, self.backend)
-        out = rig.measure(run)
-        out.attrs.update(retried_after_blow_up=retried, backend=self.backend, preset=s.preset.name, material=s.name,
-                         time_step=float(run.attrs.get("time_step", math.nan)))
-        return out
+        return _simulate(s, rig, point, seed, s.preset.softening_funnel, self.backend)
 
 
 def usable_runs(campaign: xr.Dataset, response: str) -> tuple[xr.Dataset, int]:

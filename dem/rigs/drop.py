@@ -42,8 +42,9 @@ import xarray as xr
 
 from dem._validate import check_real, param_error
 from dem.laws import ContactLaws
+from dem.rigs._common import RigRunSpec
 from dem.rigs._meshes import rectangle
-from dem.scene import Inlet, Interaction, Material, Output, ParticleTemplate, RunSpec, Scene, Wall
+from dem.scene import Inlet, Interaction, Material, Output, ParticleTemplate, Scene, Wall
 
 __all__ = ["DropRig", "average_bin_number"]
 
@@ -60,7 +61,7 @@ def average_bin_number(counts) -> float:
 
 
 @dataclass(frozen=True)
-class DropRig:
+class DropRig(RigRunSpec):
     """Parametric inclined-surface drop rig (dimensions [m], angle [deg]).
 
     The defaults are our reading of the paper's Fig. 1, whose dimensions are
@@ -193,12 +194,6 @@ class DropRig:
                      laws=laws, domain=self.domain(template.bounding_radius),
                      output=Output(every=self.frame_interval,
                                    variables=("position", "velocity", "contact_count")))
-
-    def run_spec(self, *, seed: int = 0, threads: int | None = 1,
-                 safe_fraction: float = 0.2, skin: float | None = None) -> RunSpec:
-        """How to run the rig's scene (its duration; see :class:`dem.RunSpec`)."""
-        return RunSpec(duration=self.duration(), seed=seed, threads=threads,
-                       safe_fraction=safe_fraction, skin=skin)
 
     # ---- measurement
     def measure(self, run: xr.Dataset) -> xr.Dataset:

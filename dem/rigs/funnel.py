@@ -53,9 +53,9 @@ from scipy.spatial.transform import Rotation
 
 from dem._validate import check_real, param_error
 from dem.laws import ContactLaws
+from dem.rigs._common import RigRunSpec
 from dem.rigs._meshes import frustum, rectangle
-from dem.scene import (Interaction, Material, Output, ParticleTemplate, Particles, RunSpec,
-                       Scene, Translation, Wall)
+from dem.scene import (Interaction, Material, Output, ParticleTemplate, Particles, Scene, Translation, Wall)
 
 __all__ = ["FunnelRig", "loose_fill"]
 
@@ -129,7 +129,7 @@ def loose_fill(template: ParticleTemplate, n: int, radius: float, z_bottom: floa
 
 
 @dataclass(frozen=True)
-class FunnelRig:
+class FunnelRig(RigRunSpec):
     """Parametric funnel rig (dimensions [m], angle [deg], times [s], mass [kg]).
 
     The defaults are our reading of the paper's Fig. 2, whose dimensions are
@@ -279,12 +279,6 @@ class FunnelRig:
                      domain=domain,
                      output=Output(every=self.frame_interval,
                                    variables=("position", "contact_count")))
-
-    def run_spec(self, *, seed: int = 0, threads: int | None = 1,
-                 safe_fraction: float = 0.2, skin: float | None = None) -> RunSpec:
-        """How to run the rig's scene (its duration; see :class:`dem.RunSpec`)."""
-        return RunSpec(duration=self.duration(), seed=seed, threads=threads,
-                       safe_fraction=safe_fraction, skin=skin)
 
     # ---- measurement
     def measure(self, run: xr.Dataset) -> xr.Dataset:
