@@ -88,16 +88,16 @@ def _validate(args: argparse.Namespace) -> int:
     for setup in _setup(args):
         sample = int(setup.name.rsplit("-", 1)[-1])
         params = dict(setup.fixed)
-        for name in ("restitution", "friction"):
+        # the parameter names: restitution.nc has a "factor" per contact, friction.nc
+        # its "parameter" dimension
+        for name, key in (("restitution", "factor"), ("friction", "parameter")):
             f = Path(args.results) / setup.name / f"{name}.nc"
             if not f.exists():
                 raise ValueError(f"graincal validate: {f} is missing; run graincal calibrate "
                                  f"with the same --results first.")
             with xr.open_dataset(f) as ds:
-                key = "factor" if name == "restitution" else "parameter"
-                names = ds[key].values if key in ds.dims else ds["factor"].values
-                for i, v in enumerate(ds["value"].values):
-                    params[str(names[i])] = float(v)
+                params.update({str(k): float(v) for k, v in
+                               zip(ds[key].values, ds["value"].values)})
         table = validate(setup, params, args.results, measured_drop=md, measured_funnel=mf,
                          sample=sample, executor=_executor(args.executor),
                          backend=args.backend, progress=not args.no_progress)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -116,8 +116,9 @@ class DropTest:
 
     The point's contact parameters override ``setup.fixed``; a ``count``
     entry sets the number of kernels released. Picklable (a worker process
-    rebuilds the scene from it). Returns the rig's measurement (:meth:`dem.rigs.DropRig.measure`) with the run's
-    backend, preset and step in its attrs.
+    rebuilds the scene from it). Returns the rig's measurement
+    (:meth:`dem.rigs.DropRig.measure`) with the run's backend, preset and step in
+    its attrs.
     """
 
     setup: CalibrationSetup
@@ -474,7 +475,6 @@ class Calibration:
     measured_drop: xr.Dataset | None = None
     measured_funnel: xr.Dataset | None = None
     sample: Any = None
-    extra: dict = field(default_factory=dict)
 
     def parameters(self) -> dict[str, float]:
         """All six calibrated-or-fixed contact parameters of the final model."""

@@ -55,3 +55,32 @@ def test_validate_needs_a_calibration_first(tmp_path, capsys):
 def test_report_on_an_empty_folder_is_a_clear_error(tmp_path, capsys):
     assert main(["report", "--results", str(tmp_path)]) == 2
     assert "holds no calibration" in capsys.readouterr().err
+
+
+def test_validate_reads_the_calibrated_parameters(tmp_path, capsys, monkeypatch):
+    """`graincal validate` runs the model with the saved restitutions and frictions."""
+    import pandas as pd
+
+    import graincal.protocol as protocol
+
+    folder = tmp_path / "maize-2"
+    folder.mkdir()
+    xr.Dataset({"factor": ("contact", ["restitution_pw", "restitution_pp"]),
+                "value": ("contact", [0.71, 0.48])},
+               coords={"contact": ["p-w", "p-p"]}).to_netcdf(folder / "restitution.nc")
+    xr.Dataset({"value": ("parameter", [0.26, 0.41])},
+               coords={"parameter": ["dynamic_friction_pp", "dynamic_friction_pw"]}
+               ).to_netcdf(folder / "friction.nc")
+    seen = {}
+
+    def fake_validate(setup, params, results, **kw):
+        seen.update(params)
+        return pd.DataFrame({"observable": ["avg_bin"], "relative_error_pct": [1.0]})
+
+    monkeypatch.setattr(protocol, "validate", fake_validate)
+    csv = tmp_path / "drop.csv"
+    csv.write_text("contact,sample,count,avg_bin_mean,avg_bin_std\np-w,2,400,3.9,0.03\n")
+    assert main(["validate", "--drop", str(csv), "--results", str(tmp_path)]) == 0
+    assert seen["restitution_pw"] == 0.71 and seen["restitution_pp"] == 0.48
+    assert seen["dynamic_friction_pp"] == 0.26 and seen["dynamic_friction_pw"] == 0.41
+    assert seen["static_friction_pp"] == 0.31                       # the setup's fixed value
