@@ -6,9 +6,12 @@
 A rig builds a :class:`dem.Scene` from a particle template, the materials
 and the contact parameters (``rig.scene(...)``, ``rig.run_spec()``), and
 turns the raw run into the lab's responses (``rig.measure(run)``).
+A :class:`TemplateMix` in place of the template fills or feeds several shapes
+or sizes of one material.
 """
 
 from dem.rigs.drop import DropRig, average_bin_number
+from dem.rigs._mix import TemplateMix
 from dem.rigs.funnel import FunnelRig, loose_fill
 
-__all__ = ["DropRig", "FunnelRig", "average_bin_number", "loose_fill"]
+__all__ = ["DropRig", "FunnelRig", "TemplateMix", "average_bin_number", "loose_fill"]

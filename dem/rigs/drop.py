@@ -44,6 +44,7 @@ from dem._validate import check_real, param_error
 from dem.laws import ContactLaws
 from dem.rigs._common import RigRunSpec
 from dem.rigs._meshes import rectangle
+from dem.rigs._mix import TemplateMix
 from dem.scene import Inlet, Interaction, Material, Output, ParticleTemplate, Scene, Wall
 
 __all__ = ["DropRig", "average_bin_number"]
@@ -183,13 +184,25 @@ class DropRig(RigRunSpec):
             Seed of the release positions and orientations.
         """
         plate_mat = wall.name if self.plate == "steel" else kernel.name
-        m = template.mass(kernel.density)
-        inlet = Inlet(template, center=(0.0, 0.0, self.fall_height + self.drop_height),
-                      radius=max(self.pipe_diameter / 2, template.bounding_radius * 1.0001),
-                      mass_rate=m / self.release_interval,
-                      duration=self.count * self.release_interval, normal=(0, 0, -1),
-                      random_orientation=True, seed=seed)
-        return Scene(materials=[kernel, wall], interactions=[pp, pw], inlets=[inlet],
+        centre = (0.0, 0.0, self.fall_height + self.drop_height)
+        radius = max(self.pipe_diameter / 2, template.bounding_radius * 1.0001)
+        span = self.count * self.release_interval
+        if isinstance(template, TemplateMix):
+            # one inlet per template, each at its share of the releases, staggered by a
+            # fraction of the interval so that two never release at the same instant
+            k = len(template.templates)
+            inlets = [Inlet(t, center=centre, radius=radius,
+                            mass_rate=int(c) * t.mass(kernel.density) / span, duration=span,
+                            start=j * self.release_interval / k, normal=(0, 0, -1),
+                            random_orientation=True, seed=seed + 7919 * j)
+                      for j, (t, c) in enumerate(zip(template.templates,
+                                                     template.counts(self.count))) if c > 0]
+        else:
+            inlets = [Inlet(template, center=centre, radius=radius,
+                            mass_rate=template.mass(kernel.density) / self.release_interval,
+                            duration=span, normal=(0, 0, -1), random_orientation=True,
+                            seed=seed)]
+        return Scene(materials=[kernel, wall], interactions=[pp, pw], inlets=inlets,
                      walls=self.walls(plate_mat), softening_factor=softening_factor,
                      laws=laws, domain=self.domain(template.bounding_radius),
                      output=Output(every=self.frame_interval,

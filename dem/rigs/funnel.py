@@ -54,6 +54,7 @@ from scipy.spatial.transform import Rotation
 from dem._validate import check_real, param_error
 from dem.laws import ContactLaws
 from dem.rigs._common import RigRunSpec
+from dem.rigs._mix import TemplateMix
 from dem.rigs._meshes import frustum, rectangle
 from dem.scene import (Interaction, Material, Output, ParticleTemplate, Particles, Scene, Translation, Wall)
 
@@ -86,9 +87,16 @@ def loose_fill(template: ParticleTemplate, n: int, radius: float, z_bottom: floa
     on a hexagonal grid of pitch 2 r + ``gap`` inside ``radius`` [m] around
     the z axis, in layers (2 half-thickness + 2 r sin 3 deg + ``gap``) apart
     from ``z_bottom`` up, so nothing overlaps and every body lies inside the
-    cylinder. Returns (positions, quaternions w x y z).
+    cylinder. Returns (positions, quaternions w x y z); for a
+    :class:`TemplateMix` the footprint is the largest of its templates', each
+    particle lies by its own template's axes, and a third array gives each
+    particle's template index.
     """
-    order, r_xy, half_t = _footprint(template)
+    mix = isinstance(template, TemplateMix)
+    feet = [_footprint(t) for t in (template.templates if mix else (template,))]
+    order = feet[0][0]
+    r_xy = max(f[1] for f in feet)
+    half_t = max(f[2] for f in feet)
     tilt = math.radians(3.0)
     pitch = 2 * r_xy + gap
     layer = 2 * half_t + 2 * r_xy * math.sin(tilt) + gap
@@ -110,22 +118,32 @@ def loose_fill(template: ParticleTemplate, n: int, radius: float, z_bottom: floa
     layers = -(-n // per_layer)
     z = z_bottom + layer / 2 + gap + layer * np.arange(layers)
     pos = np.column_stack([np.tile(pts, (layers, 1)), np.repeat(z, per_layer)])[:n]
-    # body -> world: largest axis to x, smallest to z
-    base = np.zeros((3, 3))
-    base[0, order[0]] = 1.0
-    base[1, order[1]] = 1.0
-    base[2, order[2]] = 1.0
-    if np.linalg.det(base) < 0:
-        base[1] *= -1
     rng = np.random.default_rng(seed)
     yaw = Rotation.from_euler("z", rng.uniform(0, 2 * np.pi, (n, 1)))
     flips = Rotation.from_euler("xy", np.pi * rng.integers(0, 2, (n, 2)))
     axis = rng.normal(size=(n, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     small = Rotation.from_rotvec(axis * rng.uniform(0, tilt, (n, 1)))
-    rot = small * yaw * flips * Rotation.from_matrix(base)
+    if mix:
+        kind = template.assign(n, rng)
+        base = Rotation.from_matrix(np.stack([_lying(feet[k][0]) for k in kind]))
+    else:
+        base = Rotation.from_matrix(_lying(order))
+    rot = small * yaw * flips * base
     q = rot.as_quat(scalar_first=True)
-    return pos, q / np.linalg.norm(q, axis=1, keepdims=True)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return (pos, q, kind) if mix else (pos, q)
+
+
+def _lying(order: np.ndarray) -> np.ndarray:
+    """Body -> world rotation that puts the largest body axis along x, the smallest along z."""
+    base = np.zeros((3, 3))
+    base[0, order[0]] = 1.0
+    base[1, order[1]] = 1.0
+    base[2, order[2]] = 1.0
+    if np.linalg.det(base) < 0:
+        base[1] *= -1
+    return base
 
 
 @dataclass(frozen=True)
@@ -229,8 +247,8 @@ class FunnelRig(RigRunSpec):
                              f"({m:g} kg).")
         z0 = self.z_outlet + self.cone_height
         r_up = self.upper_diameter / 2
-        pos, q = loose_fill(template, n, r_up, z0, self.fill_gap, seed)
-        return pos, q, n
+        filled = loose_fill(template, n, r_up, z0, self.fill_gap, seed)
+        return filled[0], filled[1], n, (filled[2] if len(filled) == 3 else None)
 
     def walls(self, wall_material: str, top: float) -> list[Wall]:
         """Funnel (cone + sleeve up to ``top`` [m]), baffle and base plate, all of ``wall_material``."""
@@ -267,14 +285,18 @@ class FunnelRig(RigRunSpec):
         The funnel, baffle and base plate are all of ``wall`` (the paper's
         low-carbon steel), so ``pw`` applies to each.
         """
-        pos, q, n = self._fill(template, kernel.density, seed)
+        pos, q, n, kind = self._fill(template, kernel.density, seed)
         top = float(pos[:, 2].max()) + template.bounding_radius + 0.005
         walls = self.walls(wall.name, top)
         half = self.base_diameter / 2 + 0.02
         domain = ((-half - (self.upper_diameter), -half, -0.01), (half + self.upper_diameter,
                                                                  half, top + 0.02))
-        blk = Particles(template, pos, orientations=q)
-        return Scene(materials=[kernel, wall], interactions=[pp, pw], particles=[blk],
+        if kind is None:
+            blocks = [Particles(template, pos, orientations=q)]
+        else:
+            blocks = [Particles(t, pos[kind == k], orientations=q[kind == k])
+                      for k, t in enumerate(template.templates) if np.any(kind == k)]
+        return Scene(materials=[kernel, wall], interactions=[pp, pw], particles=blocks,
                      walls=walls, softening_factor=softening_factor, laws=laws,
                      domain=domain,
                      output=Output(every=self.frame_interval,
