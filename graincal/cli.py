@@ -6,12 +6,16 @@ on the drop rig, the screening and the response surface on the funnel, and
 the joint AoR + discharge-time solve, then writes the report. ``graincal
 validate`` runs a calibrated model at the conditions of the user's
 experiments; ``graincal report`` rewrites the report from a results folder;
-``graincal published`` reruns the paper's statistics from its own tables.
+``graincal published`` reruns the paper's statistics from its own tables;
+``graincal diagnose`` diagnoses the gap between the calibrated model and
+observations; ``graincal twin`` makes synthetic observations with hidden
+effects to test it on.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -131,6 +135,114 @@ def _published(args: argparse.Namespace) -> int:
     return 0
 
 
+def _diagnose(args: argparse.Namespace) -> int:
+    from .diagnosis import diagnose, load_observations, maize_observations
+    from .diagnosis_report import write_diagnosis_report
+    from .twin import load_library
+
+    if args.observations:
+        obs = load_observations(args.observations)
+        name = Path(args.observations).stem
+    else:
+        obs = maize_observations(args.sample)
+        name = f"maize-{args.sample}"
+    lib = load_library(args.library)
+    hold = args.holdout if args.holdout else "auto"
+    if hold == ["none"]:
+        hold = None
+    diag = diagnose(obs, lib, holdout=hold, effects=args.effects)
+    note = _point_note(lib, Path(args.results) / str(lib.attrs.get("material", "")))
+    if note:
+        print(note + "\n")
+    print(diag.summary())
+    path = write_diagnosis_report(diag, Path(args.results) / "diagnosis", name=name,
+                                  title=f"Sim-to-real gap diagnosis: {name}")
+    print(f"\nwrote {path}")
+    return 0
+
+
+def _point_note(lib, folder: Path) -> str:
+    """A note when a calibration in ``folder`` differs from the library's calibrated point
+    by more than half the library's Jacobian step (the linear model's reach)."""
+    import json
+
+    import xarray as xr
+
+    point = json.loads(lib.attrs["point"])
+    steps = json.loads(lib.attrs["base_steps"])
+    found = {}
+    for name, key in (("restitution", "factor"), ("friction", "parameter")):
+        f = folder / f"{name}.nc"
+        if f.exists():
+            with xr.open_dataset(f) as ds:
+                found.update({str(k): float(v) for k, v in zip(ds[key].values, ds["value"].values)})
+    far = {k: (v, point[k]) for k, v in found.items()
+           if k in point and abs(v - point[k]) > abs(steps.get(k, 0.1)) / 2}
+    if not found:
+        return ""
+    if not far:
+        return (f"The calibration in {folder} is within half a Jacobian step of the library's "
+                f"calibrated point: the library applies.")
+    return ("Note: the calibration in " + str(folder) + " differs from the library's point by "
+            "more than half a Jacobian step (" + ", ".join(f"{k} {v:.3g} vs {p:.3g}" for k, (v, p)
+                                                         in far.items()) +
+            "); rebuild the library at it (graincal.build_library) for a sharper diagnosis.")
+
+
+def _twin(args: argparse.Namespace) -> int:
+    import xarray as xr
+
+    from .diagnosis import save_observations
+    from .effects import EFFECTS
+    from .twin import build_library, load_library, twin_observations
+
+    effects: dict[str, float] = {}
+    for spec in args.effect:
+        if spec == "none":
+            continue
+        name, _, value = spec.partition("=")
+        if name not in EFFECTS:
+            raise ValueError(f"The '--effect' option names unknown effect {name!r}; registered: "
+                             f"{list(EFFECTS)} (or 'none').")
+        effects[name] = float(value) if value else EFFECTS[name].reference
+    lib = load_library(args.library)
+    if args.simulate:
+        import json
+
+        from .setup import maize_setup
+
+        point = json.loads(lib.attrs["point"])
+        cfg = {"name": "twin:custom", "role": "twin", "effects": effects, "delta": {},
+               "tests": ("drop", "funnel")}
+        setup = maize_setup(2, str(lib.attrs.get("preset", "quick")).split("+")[0])
+        one = build_library(setup, point, Path(args.results) / "twin_runs", configs=[cfg],
+                            executor=_executor(args.executor), seed=args.seed + 500000,
+                            progress=not args.no_progress)
+        lib = xr.concat([lib, one.reindex(key=lib["key"])], dim="config",
+                        data_vars="minimal", coords="minimal", compat="override",
+                        combine_attrs="override")
+        config = "twin:custom"
+    else:
+        if not effects:
+            config = "twin:none"
+        else:
+            config = "twin:" + "+".join(effects)
+            import json
+
+            stored = {c["name"]: c for c in json.loads(lib.attrs["configs"])}
+            have = stored.get(config, {}).get("effects", {})
+            if config not in stored or any(abs(have.get(e, math.nan) - v) > 1e-12
+                                           for e, v in effects.items()):
+                twins = {c: stored[c]["effects"] for c in stored if c.startswith("twin")}
+                raise ValueError(f"The effect library has no twin run with {effects}; its "
+                                 f"twins: {twins}. Pass --simulate to run one on the engine.")
+    obs = twin_observations(lib, config, seed=args.seed, strength_scale=args.strength_scale)
+    path = save_observations(obs, args.out)
+    print(f"wrote {path}: {len(obs)} observations of twin {config!r} "
+          f"({', '.join(f'{k}={v:g}' for k, v in effects.items()) or 'no effect'})")
+    return 0
+
+
 def _common(p: argparse.ArgumentParser, samples_default) -> None:
     p.add_argument("--material", default="maize", help="embedded material (maize)")
     p.add_argument("--samples", type=int, nargs="+", default=samples_default,
@@ -173,6 +285,32 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--seed", type=int, default=0, help="random seed")
     q.add_argument("--results", default="results", help="results folder")
     q.set_defaults(func=_published)
+    d = sub.add_parser("diagnose", help="sim-to-real gap diagnosis: where, which effect, "
+                                        "how far it shrinks")
+    d.add_argument("--observations", help="observation table CSV (default: the embedded "
+                                          "maize measurements of --sample)")
+    d.add_argument("--sample", type=int, default=2, help="embedded maize sample (1-3)")
+    d.add_argument("--library", help="effect library .nc (default: the shipped one)")
+    d.add_argument("--holdout", nargs="+", help="conditions held out, e.g. 'funnel|0.3 kg' "
+                                                "(default: the largest funnel load; 'none')")
+    d.add_argument("--effects", nargs="+", help="effects to consider (default: all)")
+    d.add_argument("--results", default="results", help="results folder")
+    d.set_defaults(func=_diagnose)
+    t = sub.add_parser("twin", help="synthetic observations with hidden effects (twin "
+                                    "experiment)")
+    t.add_argument("--effect", nargs="+", default=["none"],
+                   help="NAME or NAME=STRENGTH, or 'none' (default)")
+    t.add_argument("--simulate", action="store_true",
+                   help="run the twin on the engine (else take the library's twin runs)")
+    t.add_argument("--strength-scale", type=float, default=1.0,
+                   help="scale the library twin's effect (semi-synthetic)")
+    t.add_argument("--seed", type=int, default=0, help="noise seed")
+    t.add_argument("--library", help="effect library .nc (default: the shipped one)")
+    t.add_argument("--out", default="results/twin.csv", help="observation CSV to write")
+    t.add_argument("--results", default="results", help="results folder (--simulate runs)")
+    t.add_argument("--executor", default="processes", help="as for calibrate")
+    t.add_argument("--no-progress", action="store_true", help="no progress bars")
+    t.set_defaults(func=_twin)
     return p
 
 

@@ -1,0 +1,81 @@
+"""Hit rate of the gap diagnosis over hidden-effect strengths and noise seeds.
+
+For every twin of the effect library (each registered effect hidden alone, the
+pair, and none) and every strength scale, the diagnosis runs blind on
+``--seeds`` noise draws at the paper's scatter. A hit: the hidden effect is
+ranked first and supported (for the pair: its larger effect; for no effect:
+nothing supported). Also printed: how often the held-out chi-square after
+adding the top effect is within its 99% bound ("closed").
+
+Strength scale 1 is the DEM twin run itself (the effect at its reference
+strength, seeds the library never used). Other scales are semi-synthetic:
+the twin's base run plus the scale times the twin's DEM-measured change (no DEM
+run exists at those strengths); they show where the effect stops being
+detectable.
+
+    python benchmarks/diagnosis_sweep.py [--library PATH] [--seeds 40]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from scipy import stats
+
+from graincal.diagnosis import SignatureModel, diagnose
+from graincal.twin import load_library, twin_observations
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--library")
+    ap.add_argument("--seeds", type=int, default=40)
+    ap.add_argument("--scales", default="0.25,0.5,0.75,1.0,1.5")
+    a = ap.parse_args()
+    lib = load_library(a.library)
+    model = SignatureModel.from_library(lib)
+    scales = [float(x) for x in a.scales.split(",")]
+    twins = [c["name"] for c in json.loads(lib.attrs["configs"]) if c["role"] == "twin"]
+    t0 = time.perf_counter()
+    print(f"library: {lib.attrs.get('material')} preset {lib.attrs.get('preset')}, "
+          f"{a.seeds} noise seeds per cell; hit % (closed %)")
+    print(f"{'twin':45s}" + "".join(f"  x{s:<9g}" for s in scales))
+    total = hits = 0
+    confusion: dict[str, dict[str, int]] = {}
+    for name in twins:
+        hidden = name.split(":", 1)[1]
+        expect = None if hidden == "none" else hidden.split("+")[0]
+        cells = []
+        for sc in scales:
+            if hidden == "none" and sc != 1.0:
+                cells.append("        -  ")
+                continue
+            h = c = 0
+            for s in range(a.seeds):
+                d = diagnose(twin_observations(lib, name, seed=1000 + s, strength_scale=sc),
+                             model)
+                h += d.top == expect
+                z = d.holdout["z_after"].to_numpy() if len(d.holdout) else np.zeros(0)
+                c += float(np.sum(z**2)) < stats.chi2.ppf(0.99, max(z.size, 1))
+                if sc == 1.0:
+                    confusion.setdefault(hidden, {}).setdefault(str(d.top), 0)
+                    confusion[hidden][str(d.top)] += 1
+            if sc == 1.0:
+                total += a.seeds
+                hits += h
+            cells.append(f"{100 * h / a.seeds:5.0f} ({100 * c / a.seeds:3.0f})")
+        print(f"{name:45s}" + "".join(f"  {x:10s}" for x in cells))
+    print(f"\nhit rate at the DEM twins' own strength (scale 1): {100 * hits / total:.1f}% "
+          f"of {total} blind diagnoses")
+    print("what was ranked top (scale 1):")
+    for k, v in confusion.items():
+        print(f"  hidden {k:40s} -> " + ", ".join(f"{t}: {n}" for t, n in
+                                                    sorted(v.items(), key=lambda x: -x[1])))
+    print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,705 @@
+"""Sim-to-real gap diagnosis: where the gap lies, which unmodelled effect causes it, how far
+it shrinks once that effect is added.
+
+Inputs
+------
+- **Observations**: a table with one row per measured observable and
+  condition (:func:`load_observations`, :func:`maize_observations`,
+  :func:`graincal.twin.twin_observations`): ``test`` (``drop`` or ``funnel``),
+  ``condition`` (the plate ``p-w``/``p-p``, or the load ``"0.2 kg"``),
+  ``mass_kg`` (funnel load [kg]), ``quantity`` (``avg_bin``, ``bin_std``,
+  ``aor_deg``, ``discharge_s``, ``t50_s``, ``heap_radius``), ``mean``,
+  ``std`` (of one repeat) and ``repeats``; optionally ``hist``, the bin
+  counts of a drop test.
+- **The calibrated model and its effect library**
+  (:mod:`graincal.twin`): the calibrated model's observables (mean of several
+  seeds, and their run-to-run scatter), its Jacobian with respect to the four
+  calibrated parameters, and each registered effect's signature at its
+  reference strength, all at the library's conditions. Conditions between
+  library loads are interpolated linearly in the load, beyond them
+  extrapolated (and flagged).
+
+The model (:class:`SignatureModel`) is linear around the calibrated point:
+``y(c) = y0(c) + J(c) dtheta + S_k(c) s_k``, with bounds on the calibrated
+parameters (the calibration's own ranges) and on each effect's strength.
+
+What it reports (:func:`diagnose`, a :class:`Diagnosis`)
+------------------------------------------------------
+1. **Where**: every observable's residual at the calibrated point against the
+   experimental scatter and the model's own uncertainty, as a standardised
+   residual z with a two-sided p-value (Holm-adjusted over all observables);
+   per quantity, the trend of the residual along the funnel load (weighted
+   linear regression, t-test of the slope); a chi-square homogeneity test of
+   each drop histogram against the simulated one.
+2. **Which**: the base model (the four calibrated parameters refitted) and one
+   model per effect (the same plus the effect's strength) are fitted by
+   weighted least squares; the criterion is BIC (Schwarz 1978): dBIC = BIC(base)
+   - BIC(effect), 2 ln(Bayes factor) to first order. An effect is *supported*
+   when dBIC > 6 ("strong" on the Kass & Raftery 1995 scale) and it is
+   *distinguished* from the runner-up when its BIC is more than 2 lower.
+   A significant gap is one whose base-model chi-square has p < 0.05.
+3. **How far**: the base and the top effect's model are fitted on the
+   conditions left after the held-out ones (default: the largest funnel
+   load), and their predictions are compared with the held-out observations
+   (|z| per observable, before and after). The ranking itself uses only the
+   fitted conditions, so the held-out ones are a true test.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+from scipy import stats
+from scipy.optimize import lsq_linear
+
+from .twin import QUANTITIES
+
+__all__ = ["SignatureModel", "Diagnosis", "diagnose", "load_observations",
+           "maize_observations", "simulation_scatter", "BASE_BOUNDS", "SUPPORT_DBIC",
+           "DISTINCT_DBIC", "ALPHA"]
+
+#: Ranges the recalibration may move the calibrated parameters in (the protocol's own:
+#: the restitution sweeps 0.1-0.9, the response surface ppd 0.1-0.4, pbd 0.2-0.5).
+BASE_BOUNDS: dict[str, tuple[float, float]] = {
+    "restitution_pw": (0.1, 0.9), "restitution_pp": (0.1, 0.9),
+    "dynamic_friction_pp": (0.1, 0.4), "dynamic_friction_pw": (0.2, 0.5)}
+#: dBIC above which an effect is supported (strong evidence, Kass & Raftery 1995).
+SUPPORT_DBIC = 6.0
+#: BIC margin by which the top effect must beat the runner-up to be distinguished.
+DISTINCT_DBIC = 2.0
+#: Significance level of the residual and gap tests.
+ALPHA = 0.05
+_REL = {"discharge_s", "t50_s", "heap_radius"}
+_COLUMNS = ("test", "condition", "mass_kg", "quantity", "mean", "std", "repeats")
+
+
+# ------------------------------------------------------------------ observations
+def _check_observations(obs: pd.DataFrame, where: str) -> pd.DataFrame:
+    missing = [c for c in _COLUMNS if c not in obs.columns]
+    if missing:
+        raise ValueError(f"{where}: the observation table lacks the columns {missing} "
+                         f"(it needs {list(_COLUMNS)}, optionally 'hist').")
+    out = obs.copy().reset_index(drop=True)
+    known = {q: t for t, qs in QUANTITIES.items() for q in qs}
+    for i, r in out.iterrows():
+        row = f"{where}: row {i + 1}"
+        if r["test"] not in QUANTITIES:
+            raise ValueError(f"{row}: unknown test {r['test']!r}; known: {list(QUANTITIES)}.")
+        if r["quantity"] not in known or known[r["quantity"]] != r["test"]:
+            raise ValueError(f"{row}: {r['quantity']!r} is not a {r['test']} observable; "
+                             f"known: {list(QUANTITIES[r['test']])}.")
+        for c in ("mean", "std", "repeats"):
+            v = r[c]
+            if not (isinstance(v, (int, float, np.number)) and math.isfinite(float(v))):
+                raise ValueError(f"{row}: column {c!r} must be a finite number. Got {v!r}.")
+        if float(r["std"]) <= 0 or float(r["repeats"]) < 1:
+            raise ValueError(f"{row}: 'std' must be > 0 and 'repeats' >= 1. "
+                             f"Got std={r['std']!r}, repeats={r['repeats']!r}.")
+        if r["test"] == "funnel":
+            m = float(r["mass_kg"])
+            if not (math.isfinite(m) and m > 0):
+                raise ValueError(f"{row}: a funnel observation needs a positive 'mass_kg'. "
+                                 f"Got {r['mass_kg']!r}.")
+            out.loc[i, "condition"] = f"{m:g} kg"
+        elif r["condition"] not in ("p-w", "p-p"):
+            raise ValueError(f"{row}: a drop observation's condition must be 'p-w' or 'p-p'. "
+                             f"Got {r['condition']!r}.")
+    dup = out.duplicated(["test", "condition", "quantity"])
+    if dup.any():
+        i = int(np.flatnonzero(dup.values)[0])
+        raise ValueError(f"{where}: row {i + 1} repeats the observable "
+                         f"{tuple(out.loc[i, ['test', 'condition', 'quantity']])}.")
+    if "hist" not in out.columns:
+        out["hist"] = None
+    return out
+
+
+def load_observations(path: str | Path) -> pd.DataFrame:
+    """Read an observation table from CSV (columns of the module docstring; ``hist`` as
+    space-separated bin counts, or empty)."""
+    df = pd.read_csv(path, comment="#")
+    if "hist" in df.columns:
+        df["hist"] = [None if (not isinstance(h, str) or not h.strip())
+                      else [float(x) for x in h.split()] for h in df["hist"]]
+    return _check_observations(df, f"load_observations({str(path)!r})")
+
+
+def save_observations(obs: pd.DataFrame, path: str | Path) -> Path:
+    """Write an observation table as CSV (the format :func:`load_observations` reads)."""
+    df = obs.copy()
+    df["hist"] = ["" if h is None or (isinstance(h, float) and math.isnan(h))
+                  else " ".join(f"{x:g}" for x in h) for h in df["hist"]]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(path, index=False)
+    return path
+
+
+def maize_observations(sample: int = 2) -> pd.DataFrame:
+    """The embedded maize measurements of one sample as an observation table (Table 1: the
+    average bin numbers on both plates; Table 2: AoR and discharge time at 0.45 kg)."""
+    from .experiments import embedded_drop_experiment, embedded_funnel_experiment
+
+    drop = embedded_drop_experiment()
+    fun = embedded_funnel_experiment()
+    rows = []
+    for i in range(drop.sizes["condition"]):
+        r = drop.isel(condition=i)
+        if int(r["sample"]) != sample:
+            continue
+        rows.append({"test": "drop", "condition": str(r["contact"].values), "mass_kg": math.nan,
+                     "quantity": "avg_bin", "mean": float(r["avg_bin_mean"]),
+                     "std": float(r["avg_bin_std"]), "repeats": int(r["repeats"])})
+    for i in range(fun.sizes["condition"]):
+        r = fun.isel(condition=i)
+        if int(r["sample"]) != sample:
+            continue
+        m = float(r["mass_kg"])
+        rows.append({"test": "funnel", "condition": f"{m:g} kg", "mass_kg": m,
+                     "quantity": "aor_deg", "mean": float(r["aor_deg_mean"]),
+                     "std": float(r["aor_deg_std"]), "repeats": int(r["repeats"])})
+        rows.append({"test": "funnel", "condition": f"{m:g} kg", "mass_kg": m,
+                     "quantity": "discharge_s", "mean": float(r["discharge_s_mean"]),
+                     "std": float(r["discharge_s_std"]), "repeats": int(r["repeats"])})
+    if not rows:
+        raise ValueError(f"maize_observations: no embedded measurement of sample {sample!r}.")
+    return _check_observations(pd.DataFrame(rows), "maize_observations")
+
+
+# ------------------------------------------------------------------ the model
+def simulation_scatter(library: xr.Dataset) -> np.ndarray:
+    """Run-to-run std of one simulated run, per library key.
+
+    From the base replicates (role ``base``), pooled over the conditions of
+    each quantity: absolute for bin numbers and angles, relative to the mean
+    for times and radii (which scale with the load)."""
+    base = library["value"].values[library["role"].values == "base"].astype(float)
+    if base.shape[0] < 2:
+        raise ValueError("simulation_scatter: the library needs at least two base replicates.")
+    q = library["quantity"].values
+    mean = np.nanmean(base, axis=0)
+    out = np.full(q.size, np.nan)
+    for name in np.unique(q):
+        sel = q == name
+        x = base[:, sel]
+        if name in _REL:
+            x = x / mean[sel]
+        dev = x - np.nanmean(x, axis=0)
+        n = np.isfinite(x).sum(axis=0)
+        dof = float(np.sum(np.maximum(n - 1, 0)))
+        s = math.sqrt(np.nansum(dev**2) / dof) if dof > 0 else math.nan
+        out[sel] = s * np.abs(mean[sel]) if name in _REL else s
+    return out
+
+
+@dataclass
+class SignatureModel:
+    """The calibrated model, linear around its calibrated point, from an effect library.
+
+    Attributes
+    ----------
+    keys : list of str
+        Library observables ``"<test>|<condition>|<quantity>"``.
+    y0 : ndarray
+        Calibrated model (mean of the base replicates), per key.
+    var_y0 : ndarray
+        Variance of ``y0`` (scatter^2 / replicates).
+    sim_sd : ndarray
+        Run-to-run std of one run.
+    jacobian : DataFrame
+        d y / d theta per key (columns: the calibrated parameters) [unit per unit].
+    signatures : DataFrame
+        d y / d s per key (columns: effects) at the reference strengths.
+    point : dict
+        The calibrated point.
+    effects : dict
+        Effect name -> dict(parameter, unit, reference, bounds).
+    """
+
+    keys: list[str]
+    test: np.ndarray
+    condition: np.ndarray
+    quantity: np.ndarray
+    mass: np.ndarray
+    y0: np.ndarray
+    var_y0: np.ndarray
+    sim_sd: np.ndarray
+    jacobian: pd.DataFrame
+    var_jacobian: pd.DataFrame
+    signatures: pd.DataFrame
+    var_signatures: pd.DataFrame
+    point: dict[str, float]
+    effects: dict[str, dict[str, Any]]
+    base_hist: dict[str, np.ndarray] = field(default_factory=dict)
+    material: str = ""
+    preset: str = ""
+
+    @classmethod
+    def from_library(cls, library: xr.Dataset) -> "SignatureModel":
+        """Build the model from :func:`graincal.twin.load_library`'s Dataset."""
+        role = library["role"].values.astype(str)
+        names = library["config"].values.astype(str)
+        val = library["value"].values.astype(float)
+        is_base = role == "base"
+        nb = int(is_base.sum())
+        if nb < 2:
+            raise ValueError("SignatureModel: the library needs at least two base replicates.")
+        y0 = np.nanmean(val[is_base], axis=0)
+        sd = simulation_scatter(library)
+        var0 = sd**2 / nb
+        steps = json.loads(library.attrs["base_steps"])
+        effects = json.loads(library.attrs["effects"])
+        keys = list(library["key"].values.astype(str))
+        jac, vjac = {}, {}
+        for p, step in steps.items():
+            name = f"d:{p}"
+            if name not in names:
+                continue
+            d = val[list(names).index(name)]
+            j = (d - y0) / step
+            stepped = np.isfinite(d)
+            jac[p] = np.where(stepped, j, 0.0)
+            vjac[p] = np.where(stepped, (sd**2 + var0) / step**2, 0.0)
+        sig, vsig = {}, {}
+        for e, info in effects.items():
+            name = f"s:{e}"
+            if name not in names:
+                continue
+            d = val[list(names).index(name)]
+            ref = float(info["reference"])
+            sig[e] = (d - y0) / ref
+            vsig[e] = (sd**2 + var0) / ref**2
+        hist = {}
+        if "hist" in library:
+            h = library["hist"].values[is_base]
+            for k, plate in enumerate(library["plate"].values.astype(str)):
+                hist[plate] = np.nansum(h[:, k, :], axis=0)
+        return cls(keys=keys, test=library["test"].values.astype(str),
+                   condition=library["condition"].values.astype(str),
+                   quantity=library["quantity"].values.astype(str),
+                   mass=library["mass_kg"].values.astype(float), y0=y0, var_y0=var0,
+                   sim_sd=sd, jacobian=pd.DataFrame(jac, index=keys),
+                   var_jacobian=pd.DataFrame(vjac, index=keys),
+                   signatures=pd.DataFrame(sig, index=keys),
+                   var_signatures=pd.DataFrame(vsig, index=keys),
+                   point=json.loads(library.attrs["point"]), effects=effects, base_hist=hist,
+                   material=str(library.attrs.get("material", "")),
+                   preset=str(library.attrs.get("preset", "")))
+
+    # ---- mapping observations onto library keys
+    def weights(self, obs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+        """Rows of weights over library keys that give each observation's prediction (one-hot
+        at a library condition, a linear fit in the load between or beyond library loads),
+        and a flag per observation: extrapolated beyond the library's loads."""
+        W = np.zeros((len(obs), len(self.keys)))
+        extra = np.zeros(len(obs), bool)
+        for i, r in enumerate(obs.itertuples(index=False)):
+            same = (self.test == r.test) & (self.quantity == r.quantity)
+            if r.test == "drop":
+                hit = np.flatnonzero(same & (self.condition == r.condition))
+                if hit.size != 1:
+                    raise ValueError(f"The effect library has no drop observable "
+                                     f"{r.quantity!r} on plate {r.condition!r}.")
+                W[i, hit[0]] = 1.0
+                continue
+            idx = np.flatnonzero(same & np.isfinite(self.y0))
+            m = self.mass[idx]
+            exact = idx[np.isclose(m, float(r.mass_kg), rtol=0, atol=1e-9)]
+            if exact.size:
+                W[i, exact[0]] = 1.0
+                continue
+            if idx.size < 2:
+                raise ValueError(f"The effect library has {idx.size} funnel loads for "
+                                 f"{r.quantity!r}; two are needed to reach {r.mass_kg:g} kg.")
+            X = np.column_stack([np.ones_like(m), m])
+            x = np.array([1.0, float(r.mass_kg)])
+            W[i, idx] = x @ np.linalg.pinv(X)
+            extra[i] = not (m.min() <= float(r.mass_kg) <= m.max())
+        return W, extra
+
+    def design(self, obs: pd.DataFrame, effect: str | None = None) -> dict[str, Any]:
+        """The linear model mapped onto ``obs``: prediction at the calibrated point, base
+        Jacobian, the effect's signature and the variances of each."""
+        W, extra = self.weights(obs)
+        nan0 = lambda a: np.nan_to_num(a, nan=0.0)  # noqa: E731
+        if np.any(W[:, ~np.isfinite(self.y0)] != 0):
+            raise ValueError("The effect library has no calibrated-model value for an "
+                             "observable the observations need (all its base runs failed).")
+        out = {"y0": W @ nan0(self.y0), "var0": (W**2) @ nan0(self.var_y0),
+               "J": W @ nan0(self.jacobian.to_numpy()),
+               "varJ": (W**2) @ nan0(self.var_jacobian.to_numpy()),
+               "params": list(self.jacobian.columns), "extrapolated": extra, "W": W}
+        if effect is not None:
+            s = self.signatures[effect].to_numpy()
+            if np.any(W[:, ~np.isfinite(s)] != 0):
+                raise ValueError(f"The effect library's signature of {effect!r} lacks an "
+                                 f"observable the observations need (its run failed).")
+            out["S"] = W @ nan0(s)
+            out["varS"] = (W**2) @ nan0(self.var_signatures[effect].to_numpy())
+        return out
+
+
+# ------------------------------------------------------------------ fitting
+@dataclass
+class Fit:
+    """A weighted least-squares fit of the linear model to observations."""
+
+    effect: str | None
+    dtheta: dict[str, float]
+    strength: float
+    chi2: float
+    loglik: float
+    n: int
+    k: int
+    prediction: np.ndarray
+    sigma: np.ndarray
+
+    @property
+    def bic(self) -> float:
+        return -2.0 * self.loglik + self.k * math.log(self.n)
+
+
+def _fit(model: SignatureModel, obs: pd.DataFrame, effect: str | None) -> Fit:
+    d = model.design(obs, effect)
+    y = obs["mean"].to_numpy(float)
+    var_exp = obs["std"].to_numpy(float) ** 2 / obs["repeats"].to_numpy(float)
+    params = d["params"]
+    used = [j for j, p in enumerate(params) if np.any(d["J"][:, j] != 0)]
+    A = d["J"][:, used]
+    lo = [BASE_BOUNDS[params[j]][0] - model.point[params[j]] for j in used]
+    hi = [BASE_BOUNDS[params[j]][1] - model.point[params[j]] for j in used]
+    if effect is not None:
+        A = np.column_stack([A, d["S"]])
+        b = model.effects[effect]["bounds"]
+        lo.append(float(b[0]))
+        hi.append(float(b[1]))
+    lo_a, hi_a = np.array(lo, float), np.array(hi, float)
+    x = np.zeros(A.shape[1])
+    for _ in range(4):        # the variance depends on the fitted values: iterate
+        var = var_exp + d["var0"] + (d["varJ"][:, used] * x[:len(used)] ** 2).sum(axis=1)
+        if effect is not None:
+            var = var + d["varS"] * x[-1] ** 2
+        w = 1.0 / np.sqrt(var)
+        if A.shape[1]:
+            x = lsq_linear(A * w[:, None], (y - d["y0"]) * w, bounds=(lo_a, hi_a)).x
+    var = var_exp + d["var0"] + (d["varJ"][:, used] * x[:len(used)] ** 2).sum(axis=1)
+    if effect is not None:
+        var = var + d["varS"] * x[-1] ** 2
+    pred = d["y0"] + (A @ x if A.shape[1] else 0.0)
+    r = y - pred
+    chi2 = float(np.sum(r**2 / var))
+    ll = float(-0.5 * np.sum(r**2 / var + np.log(2 * math.pi * var)))
+    dth = {params[j]: float(x[i]) for i, j in enumerate(used)}
+    return Fit(effect, dth, float(x[-1]) if effect is not None else 0.0, chi2, ll, len(y),
+               A.shape[1], pred, np.sqrt(var))
+
+
+# ------------------------------------------------------------------ the diagnosis
+@dataclass
+class Diagnosis:
+    """What :func:`diagnose` found. Every table is a pandas DataFrame.
+
+    Attributes
+    ----------
+    residuals : per observable at the calibrated point: ``residual`` (obs - model),
+        ``sigma`` (combined uncertainty), ``z``, ``p``, ``p_holm``, ``significant``,
+        ``relative`` (residual / model), ``extrapolated``, ``held_out``.
+    trends : per funnel quantity observed at >= 3 loads: slope of the relative residual
+        along the load [1/kg], its std, t, p and ``significant``.
+    distributions : per drop histogram: chi-square homogeneity test against the
+        simulated histogram.
+    ranking : per effect (fitted on the non-held-out conditions): fitted strength,
+        chi2, BIC, ``dbic`` (BIC(base) - BIC(effect)), ``bayes_factor``, likelihood-ratio
+        p, ``supported``, ``rank``.
+    holdout : per held-out observable: z before (base refit) and after (top effect).
+    verdict : one paragraph in words.
+    """
+
+    residuals: pd.DataFrame
+    trends: pd.DataFrame
+    distributions: pd.DataFrame
+    ranking: pd.DataFrame
+    holdout: pd.DataFrame
+    gap_chi2: float
+    gap_dof: int
+    gap_p: float
+    top: str | None
+    distinguished: bool
+    held_out: list[str]
+    base_fit: Fit
+    fits: dict[str, Fit]
+    verdict: str
+    observations: pd.DataFrame
+    model: SignatureModel
+
+    @property
+    def significant_gap(self) -> bool:
+        """The base model (recalibrated) leaves a significant gap (p < ALPHA)."""
+        return self.gap_p < ALPHA
+
+    @property
+    def supported(self) -> list[str]:
+        """Effects with dBIC > SUPPORT_DBIC, best first."""
+        return list(self.ranking.loc[self.ranking["supported"], "effect"])
+
+    def summary(self) -> str:
+        """A short text report."""
+        lines = [self.verdict, "", "Effect ranking (fit conditions):",
+                 self.ranking[["rank", "effect", "strength", "dbic", "bayes_factor",
+                               "supported"]].to_string(index=False)]
+        if len(self.holdout):
+            lines += ["", f"Held out: {', '.join(self.held_out)}",
+                      self.holdout[["observable", "z_before", "z_after"]].to_string(index=False)]
+        return "\n".join(lines)
+
+
+def _label(r) -> str:
+    return f"{r.test}|{r.condition}|{r.quantity}"
+
+
+def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | None = None, *,
+             holdout: Sequence[str] | str | None = "auto",
+             effects: Sequence[str] | None = None) -> Diagnosis:
+    """Diagnose the gap between a calibrated model and observations.
+
+    Parameters
+    ----------
+    observations : DataFrame
+        The observation table (module docstring).
+    library : Dataset or SignatureModel, optional
+        The effect library (default: the shipped one, ``graincal.twin.load_library()``).
+    holdout : "auto", None, str or list of str
+        Conditions held out of the ranking and recalibration (e.g. ``"funnel|0.3 kg"``):
+        "auto" holds out the largest funnel load when at least two are observed; None
+        holds out nothing (then "how far" is not measured).
+    effects : list of str, optional
+        Effects to consider (default: every effect of the library).
+
+    Returns
+    -------
+    Diagnosis
+    """
+    from .twin import load_library
+
+    if library is None:
+        library = load_library()
+    model = library if isinstance(library, SignatureModel) else \
+        SignatureModel.from_library(library)
+    obs = _check_observations(observations, "diagnose")
+    names = list(effects) if effects is not None else list(model.signatures.columns)
+    unknown = [e for e in names if e not in model.signatures.columns]
+    if unknown:
+        raise ValueError(f"diagnose: the library has no signature of {unknown}; it has "
+                         f"{list(model.signatures.columns)}.")
+    cond = (obs["test"] + "|" + obs["condition"]).to_numpy()
+    loads = sorted({float(m) for m, t in zip(obs["mass_kg"], obs["test"]) if t == "funnel"})
+    if holdout == "auto":
+        held = [f"funnel|{loads[-1]:g} kg"] if len(loads) >= 2 else []
+    elif holdout is None:
+        held = []
+    else:
+        held = [holdout] if isinstance(holdout, str) else list(holdout)
+        bad = [h for h in held if h not in set(cond)]
+        if bad:
+            raise ValueError(f"diagnose: held-out conditions {bad} are not observed; observed: "
+                             f"{sorted(set(cond))}.")
+    is_held = np.isin(cond, held)
+    fit_obs = obs[~is_held].reset_index(drop=True)
+    test_obs = obs[is_held].reset_index(drop=True)
+    if len(fit_obs) == 0:
+        raise ValueError("diagnose: every observation is held out; nothing is left to fit.")
+
+    # 1. where: residuals at the calibrated point
+    d = model.design(obs)
+    var = obs["std"].to_numpy(float) ** 2 / obs["repeats"].to_numpy(float) + d["var0"]
+    res = obs["mean"].to_numpy(float) - d["y0"]
+    z = res / np.sqrt(var)
+    p = 2 * stats.norm.sf(np.abs(z))
+    p_holm = _holm(p)
+    residuals = pd.DataFrame({
+        "observable": [_label(r) for r in obs.itertuples(index=False)],
+        "test": obs["test"], "condition": obs["condition"], "quantity": obs["quantity"],
+        "mass_kg": obs["mass_kg"], "observed": obs["mean"], "model": d["y0"],
+        "residual": res, "relative": res / d["y0"], "sigma": np.sqrt(var), "z": z, "p": p,
+        "p_holm": p_holm, "significant": p_holm < ALPHA, "extrapolated": d["extrapolated"],
+        "held_out": is_held})
+    trends = _trends(residuals)
+    distributions = _histograms(obs, model)
+
+    # 2. which: base and per-effect fits on the fit conditions
+    base = _fit(model, fit_obs, None)
+    dof = max(base.n - base.k, 1)
+    gap_p = float(stats.chi2.sf(base.chi2, dof))
+    fits = {e: _fit(model, fit_obs, e) for e in names}
+    rows = []
+    for e, f in fits.items():
+        dbic = base.bic - f.bic
+        lr = max(2 * (f.loglik - base.loglik), 0.0)
+        rows.append({"effect": e, "parameter": model.effects[e]["parameter"],
+                     "unit": model.effects[e]["unit"], "strength": f.strength,
+                     "reference": float(model.effects[e]["reference"]), "chi2": f.chi2,
+                     "bic": f.bic, "dbic": dbic,
+                     "bayes_factor": math.exp(min(dbic / 2, 700)),
+                     "lr_p": float(stats.chi2.sf(lr, 1)), **{f"d_{k}": v for k, v in
+                                                             f.dtheta.items()}})
+    ranking = pd.DataFrame(rows).sort_values("dbic", ascending=False).reset_index(drop=True)
+    ranking.insert(0, "rank", np.arange(1, len(ranking) + 1))
+    ranking["supported"] = (ranking["dbic"] > SUPPORT_DBIC) & (gap_p < ALPHA)
+    top = str(ranking.loc[0, "effect"]) if bool(ranking.loc[0, "supported"]) else None
+    distinguished = bool(top is not None and (len(ranking) < 2 or
+                         ranking.loc[0, "dbic"] - ranking.loc[1, "dbic"] > DISTINCT_DBIC))
+
+    # 3. how far: predictions of the held-out conditions
+    hold_rows = []
+    if len(test_obs):
+        after_effect = top if top is not None else str(ranking.loc[0, "effect"])
+        for label, f in (("before", base), ("after", fits[after_effect])):
+            dd = model.design(test_obs, f.effect)
+            pred = dd["y0"] + sum(dd["J"][:, dd["params"].index(k)] * v
+                                  for k, v in f.dtheta.items())
+            vv = (test_obs["std"].to_numpy(float) ** 2 / test_obs["repeats"].to_numpy(float)
+                  + dd["var0"])
+            if f.effect is not None:
+                pred = pred + dd["S"] * f.strength
+                vv = vv + dd["varS"] * f.strength**2
+            for k, v in f.dtheta.items():
+                vv = vv + dd["varJ"][:, dd["params"].index(k)] * v**2
+            for i, r in enumerate(test_obs.itertuples(index=False)):
+                if label == "before":
+                    hold_rows.append({"observable": _label(r), "observed": r.mean})
+                row = hold_rows[i] if label == "after" else hold_rows[-1]
+                row[f"pred_{label}"] = float(pred[i])
+                row[f"sigma_{label}"] = float(math.sqrt(vv[i]))
+                row[f"z_{label}"] = float((r.mean - pred[i]) / math.sqrt(vv[i]))
+        for row in hold_rows:
+            row["effect"] = after_effect
+    holdout_df = pd.DataFrame(hold_rows)
+    verdict = _verdict(residuals, trends, ranking, top, distinguished, gap_p, holdout_df, held)
+    return Diagnosis(residuals, trends, distributions, ranking, holdout_df, base.chi2, dof,
+                     gap_p, top, distinguished, held, base, fits, verdict, obs, model)
+
+
+def _holm(p: np.ndarray) -> np.ndarray:
+    n = p.size
+    order = np.argsort(p)
+    adj = np.empty(n)
+    run = 0.0
+    for rank, i in enumerate(order):
+        run = max(run, min(1.0, (n - rank) * p[i]))
+        adj[i] = run
+    return adj
+
+
+def _trends(res: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for q, g in res[res["test"] == "funnel"].groupby("quantity"):
+        if g["mass_kg"].nunique() < 3:
+            continue
+        x = g["mass_kg"].to_numpy(float)
+        y = g["relative"].to_numpy(float)
+        s = (g["sigma"] / np.abs(g["model"])).to_numpy(float)
+        w = 1 / s**2
+        X = np.column_stack([np.ones_like(x), x])
+        cov = np.linalg.inv(X.T @ (X * w[:, None]))
+        beta = cov @ X.T @ (w * y)
+        se = math.sqrt(cov[1, 1])
+        t = beta[1] / se
+        pv = float(2 * stats.norm.sf(abs(t)))     # known variances: a z test
+        rows.append({"quantity": q, "slope_per_kg": float(beta[1]), "slope_std": se,
+                     "t": float(t), "p": pv, "significant": pv < ALPHA,
+                     "n_loads": int(x.size)})
+    return pd.DataFrame(rows, columns=["quantity", "slope_per_kg", "slope_std", "t", "p",
+                                       "significant", "n_loads"])
+
+
+def _histograms(obs: pd.DataFrame, model: SignatureModel) -> pd.DataFrame:
+    rows = []
+    for r in obs.itertuples(index=False):
+        h = getattr(r, "hist", None)
+        if r.test != "drop" or h is None or r.condition not in model.base_hist:
+            continue
+        o = np.asarray(h, float)
+        s = np.asarray(model.base_hist[r.condition], float)[:o.size]
+        keep = (o + s) > 0
+        table = np.vstack([o[keep], s[keep]])
+        # pool sparse bins from the ends inward until every expected count is >= 5
+        table = _pool(table)
+        if table.shape[1] < 2:
+            continue
+        chi2, pv, dof, _ = stats.chi2_contingency(table)
+        bins = np.arange(1, o.size + 1)
+        rows.append({"observable": f"drop|{r.condition}|bin histogram", "chi2": float(chi2),
+                     "dof": int(dof), "p": float(pv), "significant": pv < ALPHA,
+                     "observed_std": float(_wstd(bins, o)),
+                     "model_std": float(_wstd(bins[:s.size], s))})
+    return pd.DataFrame(rows, columns=["observable", "chi2", "dof", "p", "significant",
+                                       "observed_std", "model_std"])
+
+
+def _wstd(b: np.ndarray, c: np.ndarray) -> float:
+    n = c.sum()
+    m = (b * c).sum() / n
+    return math.sqrt(((b - m) ** 2 * c).sum() / max(n - 1, 1))
+
+
+def _pool(table: np.ndarray) -> np.ndarray:
+    cols = [table[:, j].copy() for j in range(table.shape[1])]
+
+    def expected_ok(cs):
+        t = np.column_stack(cs)
+        e = t.sum(1, keepdims=True) * t.sum(0, keepdims=True) / t.sum()
+        return np.all(e >= 5)
+
+    while len(cols) > 2 and not expected_ok(cols):
+        # merge the smaller end column into its neighbour
+        if cols[0].sum() <= cols[-1].sum():
+            first = cols.pop(0)
+            cols[0] = cols[0] + first
+        else:
+            last = cols.pop()
+            cols[-1] = cols[-1] + last
+    return np.column_stack(cols)
+
+
+def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held) -> str:
+    sig = res[res["significant"]]
+    parts = []
+    if len(sig):
+        worst = sig.iloc[np.argsort(-np.abs(sig["z"].to_numpy()))]
+        items = ", ".join(f"{r.observable} (z = {r.z:+.1f})" for r in worst.head(4).itertuples())
+        parts.append(f"Where: {len(sig)} of {len(res)} observables differ significantly from "
+                     f"the calibrated model (Holm-adjusted p < {ALPHA:g}): {items}.")
+    else:
+        parts.append(f"Where: no observable differs significantly from the calibrated model "
+                     f"(Holm-adjusted p < {ALPHA:g}; {len(res)} observables).")
+    tr = trends[trends["significant"]] if len(trends) else trends
+    for r in tr.itertuples():
+        parts.append(f"The relative residual of {r.quantity} changes with the load by "
+                     f"{100 * r.slope_per_kg:+.1f}% per kg (p = {r.p:.2g}).")
+    if gap_p >= ALPHA:
+        parts.append(f"Which: after recalibrating the four parameters nothing significant "
+                     f"remains (chi-square p = {gap_p:.2g}); no unmodelled effect is needed.")
+    elif top is None:
+        parts.append(f"Which: a significant gap remains after recalibration (p = {gap_p:.2g}) "
+                     f"but no registered effect explains it (best dBIC "
+                     f"{ranking.loc[0, 'dbic']:.1f} <= {SUPPORT_DBIC:g}).")
+    else:
+        r0 = ranking.loc[0]
+        tie = "" if distinguished else (f"; not distinguished from {ranking.loc[1, 'effect']} "
+                                        f"(dBIC {ranking.loc[1, 'dbic']:.1f})")
+        parts.append(f"Which: {top} explains the gap best ({r0['parameter']} = "
+                     f"{r0['strength']:.3g} {r0['unit']}, dBIC = {r0['dbic']:.1f}, Bayes factor "
+                     f"{r0['bayes_factor']:.3g}){tie}.")
+    if len(hold):
+        b = np.abs(hold["z_before"]).max()
+        a = np.abs(hold["z_after"]).max()
+        parts.append(f"How far, on the held-out {', '.join(held)}: the largest |z| goes from "
+                     f"{b:.1f} to {a:.1f} with {hold['effect'].iloc[0]} added.")
+    return " ".join(parts)

@@ -1,0 +1,386 @@
+"""The effect library and twin experiments: DEM runs with unmodelled effects switched on.
+
+The **library** is what the gap diagnosis knows about each effect: the
+virtual tests run at the calibrated point with nothing switched on (several
+seeds: the model and its run-to-run scatter), with each calibrated parameter
+stepped (the base Jacobian), and with each registered effect at its reference
+strength (its signature), at every condition: the two drop plates and
+several funnel loads.
+
+A **twin experiment** is synthetic "experimental" data made with the same
+engine, with one effect (or two, or none) switched on at a chosen strength,
+from seeds the library never used, plus noise at the paper's measured
+scatter (Tables 1-2). The diagnosis is run blind on it: it sees only the
+observation table.
+
+:func:`build_library` runs both in one pair of campaigns (``drop`` and
+``funnel`` under ``results``, resumable: a killed build loses no finished
+run) and :func:`summarise_library` turns the campaigns into a Dataset of
+observables per configuration. The library shipped with the package
+(``graincal/data/effect_library.nc``) was built by
+``python benchmarks/effect_library.py`` (the quick preset, sample 2 at its
+quick calibration), which records how long it took.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+import doe
+
+from .effects import EFFECTS, apply_effects
+from .protocol import DropTest, FunnelTest
+from .setup import CalibrationSetup
+
+__all__ = ["LIBRARY_MASSES", "PLATES", "QUANTITIES", "library_configs", "build_library",
+           "summarise_library", "load_library", "twin_observations", "LibraryRun",
+           "PAPER_SCATTER"]
+
+#: Funnel loads of the library [kg].
+LIBRARY_MASSES: tuple[float, ...] = (0.1, 0.2, 0.3)
+#: Drop plates of the library.
+PLATES: tuple[str, ...] = ("p-w", "p-p")
+_PLATE = {"p-w": "steel", "p-p": "kernel"}
+#: Observables of each test (name: unit, long name).
+QUANTITIES: dict[str, dict[str, tuple[str, str]]] = {
+    "drop": {"avg_bin": ("1", "average bin number (Eq. 1)"),
+             "bin_std": ("1", "spread (std) of the bin number of the counted kernels")},
+    "funnel": {"aor_deg": ("deg", "angle of repose"),
+               "discharge_s": ("s", "time until 99% of the mass left the funnel"),
+               "t50_s": ("s", "time until 50% of the mass left the funnel"),
+               "heap_radius": ("m", "95th-percentile radius of the heap")},
+}
+#: The paper's scatter (std of 3 repeats) of sample 2 (Tables 1-2); the twin's noise.
+#: The spreads of bin number, half-discharge time and heap radius are not
+#: measured in the paper: they get the relative scatter of the nearest
+#: measured quantity (avg_bin's 0.9%, discharge time's 1.2%).
+PAPER_SCATTER: dict[str, tuple[float, str]] = {
+    "avg_bin": (0.030, "abs"), "bin_std": (0.009, "rel"),
+    "aor_deg": (1.26, "abs"), "discharge_s": (29.33 / 2382, "rel"),
+    "t50_s": (29.33 / 2382, "rel"), "heap_radius": (29.33 / 2382, "rel"),
+}
+
+#: Step of each base parameter for the Jacobian (sign chosen to stay in range at the
+#: quick calibration: pbd sits at its upper bound 0.5).
+BASE_STEPS: dict[str, float] = {"restitution_pw": 0.1, "restitution_pp": 0.1,
+                                "dynamic_friction_pp": 0.1, "dynamic_friction_pw": -0.1}
+#: Which tests a base parameter is stepped on (the restitutions' effect on the funnel was
+#: not significant in the screening, ours and the paper's Table 7, so it is taken as 0).
+_BASE_TESTS: dict[str, tuple[str, ...]] = {"restitution_pw": ("drop",),
+                                           "restitution_pp": ("drop",),
+                                           "dynamic_friction_pp": ("drop", "funnel"),
+                                           "dynamic_friction_pw": ("drop", "funnel")}
+
+
+def library_configs(*, replicates: int = 3, twins: bool = True,
+                    pair: tuple[str, str] | None = ("rolling_resistance", "particle_density")
+                    ) -> list[dict[str, Any]]:
+    """The configurations of a library build.
+
+    Returns dicts with ``name``, ``role`` (``base``, ``jacobian``, ``signature``,
+    ``twin``), ``effects`` (name -> strength), ``delta`` (base parameter -> step)
+    and ``tests`` (which tests it runs on). Twins are the base model and each
+    effect at its reference strength again on other seeds, and ``pair``: its
+    first effect at the reference strength with the second at half of its own.
+    """
+    out: list[dict[str, Any]] = []
+    both = ("drop", "funnel")
+    for r in range(replicates):
+        out.append(dict(name=f"base#{r}", role="base", effects={}, delta={}, tests=both))
+    for k, d in BASE_STEPS.items():
+        out.append(dict(name=f"d:{k}", role="jacobian", effects={}, delta={k: d},
+                        tests=_BASE_TESTS[k]))
+    for e in EFFECTS.values():
+        out.append(dict(name=f"s:{e.name}", role="signature", effects={e.name: e.reference},
+                        delta={}, tests=both))
+    if twins:
+        out.append(dict(name="twin:none", role="twin", effects={}, delta={}, tests=both))
+        for e in EFFECTS.values():
+            out.append(dict(name=f"twin:{e.name}", role="twin", effects={e.name: e.reference},
+                            delta={}, tests=both))
+        if pair:
+            a, b = pair
+            out.append(dict(name=f"twin:{a}+{b}", role="twin",
+                            effects={a: EFFECTS[a].reference, b: EFFECTS[b].reference / 2},
+                            delta={}, tests=both))
+    return out
+
+
+@dataclass
+class LibraryRun:
+    """Campaign evaluator of a library build: the point's ``config`` picks the
+    configuration, ``plate`` (0: p-w, 1: p-p) or ``mass_kg`` the condition."""
+
+    setup: CalibrationSetup
+    point: Mapping[str, float]
+    configs: Sequence[Mapping[str, Any]]
+    test: str
+    backend: str = "numba"
+
+    def __call__(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
+        cfg = self.configs[int(round(point["config"]))]
+        base = {k: float(v) for k, v in self.point.items()}
+        for k, d in cfg["delta"].items():
+            base[k] = base[k] + d
+        setup = apply_effects(self.setup, cfg["effects"])
+        if self.test == "drop":
+            plate = PLATES[int(round(point["plate"]))]
+            out = DropTest(setup, _PLATE[plate], self.backend)(base, seed)
+            return out
+        out = FunnelTest(setup, self.backend, float(point["mass_kg"]))(base, seed)
+        return out
+
+
+def _design(configs, test: str, masses: Sequence[float]) -> xr.Dataset:
+    rows = []
+    for i, c in enumerate(configs):
+        if test not in c["tests"]:
+            continue
+        for j in (range(len(PLATES)) if test == "drop" else masses):
+            rows.append({"config": i, ("plate" if test == "drop" else "mass_kg"): j})
+    df = pd.DataFrame(rows)
+    ds = xr.Dataset({k: ("run", df[k].to_numpy(float), {"role": "factor"}) for k in df},
+                    coords={"run": np.arange(1, len(df) + 1)})
+    return ds
+
+
+def build_library(setup: CalibrationSetup, point: Mapping[str, float],
+                  results: str | Path, *, configs: Sequence[Mapping[str, Any]] | None = None,
+                  masses: Sequence[float] = LIBRARY_MASSES, executor: Any = None,
+                  backend: str = "numba", progress: bool = True, seed: int = 0,
+                  tests: Sequence[str] = ("drop", "funnel")) -> xr.Dataset:
+    """Run the library's configurations on the drop rig and the funnel.
+
+    Parameters
+    ----------
+    setup : CalibrationSetup
+    point : dict
+        The calibrated contact parameters (physics names, e.g. from
+        ``Calibration.parameters``); the other ones come from ``setup.fixed``.
+    results : path
+        Folder of the two campaigns (``drop/`` and ``funnel/``).
+    configs : list, optional
+        Default :func:`library_configs`.
+    masses : sequence of float
+        Funnel loads [kg].
+
+    Returns
+    -------
+    xarray.Dataset
+        :func:`summarise_library` of the campaigns.
+    """
+    cfgs = list(configs if configs is not None else library_configs())
+    folder = Path(results)
+    attrs = {**{k: (int(v) if isinstance(v, bool) else v) for k, v in setup.attrs().items()
+                if v is not None},
+             "library_point": json.dumps({k: float(v) for k, v in point.items()}),
+             "library_configs": json.dumps(cfgs)}
+    camps = {}
+    for test in tests:
+        design = _design(cfgs, test, masses)
+        if design.sizes["run"] == 0:
+            continue
+        camps[test] = doe.run_campaign(design, LibraryRun(setup, dict(point), cfgs, test, backend),
+                                       folder / test, executor=executor, progress=progress,
+                                       seed=seed + (0 if test == "drop" else 100000),
+                                       attrs={**attrs, "library_test": test})
+    return summarise_library(camps.get("drop"), camps.get("funnel"), cfgs, point, setup)
+
+
+def _bin_std(counts: np.ndarray) -> float:
+    c = np.nan_to_num(np.asarray(counts, float))
+    n = c.sum()
+    if n < 2:
+        return math.nan
+    b = np.arange(1, c.size + 1)
+    mean = (b * c).sum() / n
+    return float(math.sqrt(((b - mean) ** 2 * c).sum() / (n - 1)))
+
+
+def _t_fraction(t: np.ndarray, m: np.ndarray, frac: float) -> float:
+    ok = np.isfinite(m)
+    t, m = t[ok], m[ok]
+    if m.size < 2 or m[0] <= 0:
+        return math.nan
+    target = (1 - frac) * m[0]
+    j = np.flatnonzero(m <= target)
+    if j.size == 0:
+        return math.nan
+    j = int(j[0])
+    if j == 0:
+        return 0.0
+    w = (m[j - 1] - target) / (m[j - 1] - m[j]) if m[j - 1] != m[j] else 1.0
+    return float(t[j - 1] + w * (t[j] - t[j - 1]))
+
+
+def _rows(drop: xr.Dataset | None, funnel: xr.Dataset | None):
+    """One row per (config, test, condition) with the observables of that run."""
+    rows = []
+    if drop is not None:
+        for i in range(drop.sizes["run"]):
+            r = drop.isel(run=i)
+            ok = str(r["status"].values) == "ok"
+            rows.append({"config": int(r["config"]), "test": "drop",
+                         "condition": PLATES[int(r["plate"])], "mass_kg": math.nan,
+                         "avg_bin": float(r["avg_bin"]) if ok else math.nan,
+                         "bin_std": _bin_std(r["bin_count"].values) if ok else math.nan,
+                         "status": str(r["status"].values), "seed": int(r["seed"]),
+                         "hist": r["bin_count"].values.astype(float) if ok else None})
+    if funnel is not None:
+        tdim = [d for d in funnel["funnel_mass"].dims if d != "run"][0]
+        for i in range(funnel.sizes["run"]):
+            r = funnel.isel(run=i)
+            st = str(r["status"].values)
+            ok = st in ("ok", "no_heap")
+            if "outflow_time_values" in r:
+                t = np.asarray(r["outflow_time_values"].values, float)
+            else:
+                t = np.asarray(r[tdim].values, float)
+            m = np.asarray(r["funnel_mass"].values, float)
+            rows.append({"config": int(r["config"]), "test": "funnel",
+                         "condition": f"{float(r['mass_kg']):g} kg",
+                         "mass_kg": float(r["mass_kg"]),
+                         "aor_deg": float(r["aor_deg"]) if st == "ok" else math.nan,
+                         "discharge_s": float(r["discharge_s"]) if ok else math.nan,
+                         "t50_s": _t_fraction(t - t[0], m, 0.5) if ok else math.nan,
+                         "heap_radius": float(r["heap_radius"]) if st == "ok" else math.nan,
+                         "status": st, "seed": int(r["seed"]), "hist": None})
+    return rows
+
+
+def summarise_library(drop: xr.Dataset | None, funnel: xr.Dataset | None,
+                      configs: Sequence[Mapping[str, Any]], point: Mapping[str, float],
+                      setup: CalibrationSetup | None = None) -> xr.Dataset:
+    """The observables of every configuration at every condition.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``value`` (config, key) where a key is ``"<test>|<condition>|<quantity>"``,
+        ``status`` and ``seed`` of the run behind each value, ``hist`` (config, plate,
+        bin) of the drop runs, coordinates ``config``
+        (names), ``role``, ``test``, ``condition``, ``quantity``, ``mass_kg`` and
+        attrs ``configs`` (JSON) and ``point`` (JSON).
+    """
+    rows = _rows(drop, funnel)
+    keys = []
+    for test, qs in QUANTITIES.items():
+        conds = sorted({(r["mass_kg"], r["condition"]) for r in rows if r["test"] == test},
+                       key=lambda x: (np.nan_to_num(x[0]), x[1]))
+        for m, c in conds:
+            for q in qs:
+                keys.append((test, c, q, m))
+    val = np.full((len(configs), len(keys)), np.nan)
+    index = {(k[0], k[1], k[2]): j for j, k in enumerate(keys)}
+    n_bins = max([r["hist"].size for r in rows if r["hist"] is not None], default=1)
+    hist = np.full((len(configs), len(PLATES), n_bins), np.nan)
+    status = np.full((len(configs), len(keys)), "missing", dtype=object)
+    seeds = np.full((len(configs), len(keys)), -1, dtype=np.int64)
+    for r in rows:
+        for q in QUANTITIES[r["test"]]:
+            j = index[(r["test"], r["condition"], q)]
+            val[r["config"], j] = r[q]
+            status[r["config"], j] = r["status"]
+            seeds[r["config"], j] = r["seed"]
+        if r["hist"] is not None:
+            hist[r["config"], PLATES.index(r["condition"]), :r["hist"].size] = r["hist"]
+    ds = xr.Dataset(
+        {"value": (("config", "key"), val), "status": (("config", "key"), status.astype(str)),
+         "seed": (("config", "key"), seeds, {"long_name": "seed of the run (-1: none)"}),
+         "hist": (("config", "plate", "bin"), hist, {"long_name": "drop bin counts"})},
+        coords={"config": [c["name"] for c in configs],
+                "role": ("config", [c["role"] for c in configs]),
+                "key": ["|".join(k[:3]) for k in keys],
+                "test": ("key", [k[0] for k in keys]),
+                "condition": ("key", [k[1] for k in keys]),
+                "quantity": ("key", [k[2] for k in keys]),
+                "mass_kg": ("key", [float(k[3]) for k in keys]),
+                "plate": list(PLATES), "bin": np.arange(1, n_bins + 1)},
+        attrs={"configs": json.dumps(list(configs)), "point": json.dumps(dict(point)),
+               "effects": json.dumps({e.name: {"parameter": e.parameter, "unit": e.unit,
+                                               "reference": e.reference,
+                                               "bounds": list(e.bounds)}
+                                      for e in EFFECTS.values()}),
+               "base_steps": json.dumps(BASE_STEPS)})
+    if setup is not None:
+        ds.attrs["material"] = setup.name
+        ds.attrs["preset"] = setup.preset.name
+    for test, qs in QUANTITIES.items():
+        for q, (u, ln) in qs.items():
+            ds.attrs[f"unit_{q}"] = u
+    return ds
+
+
+def load_library(path: str | Path | None = None) -> xr.Dataset:
+    """The effect library at ``path`` (default: the one shipped in ``graincal/data``)."""
+    if path is None:
+        from importlib.resources import files
+        path = Path(str(files("graincal.data") / "effect_library.nc"))
+    ds = xr.load_dataset(path)
+    for name in ("config", "role", "key", "test", "condition", "quantity", "plate", "status"):
+        if name in ds.variables and ds[name].dtype.kind in "OS":
+            ds[name] = ds[name].astype(str)
+    return ds
+
+
+def twin_observations(library: xr.Dataset, config: str, *, seed: int = 0,
+                      repeats: int = 3, scatter: Mapping[str, tuple[float, str]] | None = None,
+                      strength_scale: float = 1.0) -> pd.DataFrame:
+    """Synthetic "experimental" observations from a twin configuration of the library.
+
+    Each observable's mean is the twin run's value plus Gaussian noise of the
+    paper's scatter over ``repeats`` repeats (std / sqrt(repeats)); its
+    reported std is that scatter combined with the engine's run-to-run scatter
+    of one run (estimated from the library's base replicates), so that
+    ``std / sqrt(repeats)`` is the whole uncertainty of the twin's mean.
+
+    ``strength_scale`` != 1 interpolates between the twin's base run and the
+    effect twin (``twin:none`` + scale x (twin - twin:none)): a semi-synthetic
+    twin at another strength, for sweeps where no DEM run exists at that strength.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The diagnosis's observation table: ``test``, ``condition``, ``mass_kg``,
+        ``quantity``, ``mean``, ``std``, ``repeats``, and ``hist`` (bin counts of
+        the drop runs, a list) where known.
+    """
+    sc = dict(PAPER_SCATTER if scatter is None else scatter)
+    if config not in library["config"].values:
+        raise ValueError(f"twin_observations: the library has no configuration {config!r}; "
+                         f"twins: {[c for c in library['config'].values if c.startswith('twin')]}.")
+    v = library["value"].sel(config=config).values.astype(float)
+    h = library["hist"].sel(config=config).values.astype(float)
+    if strength_scale != 1.0:
+        v0 = library["value"].sel(config="twin:none").values.astype(float)
+        v = v0 + strength_scale * (v - v0)
+    from .diagnosis import simulation_scatter
+    sim_sd = simulation_scatter(library)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for j, key in enumerate(library["key"].values):
+        q = str(library["quantity"].values[j])
+        if not math.isfinite(v[j]):
+            continue
+        s, kind = sc[q]
+        s_exp = s * abs(v[j]) if kind == "rel" else s
+        mean = v[j] + rng.normal(0.0, s_exp / math.sqrt(repeats))
+        std = math.sqrt(s_exp**2 + repeats * sim_sd[j] ** 2)
+        test = str(library["test"].values[j])
+        cond = str(library["condition"].values[j])
+        row = {"test": test, "condition": cond, "mass_kg": float(library["mass_kg"].values[j]),
+               "quantity": q, "mean": float(mean), "std": float(std), "repeats": repeats,
+               "hist": None}
+        if test == "drop" and q == "avg_bin":
+            counts = h[list(library["plate"].values).index(cond)]
+            row["hist"] = [float(x) for x in np.nan_to_num(counts)]
+        rows.append(row)
+    return pd.DataFrame(rows)

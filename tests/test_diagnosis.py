@@ -1,0 +1,243 @@
+"""The sim-to-real gap diagnosis (graincal.diagnosis), proven on twins with withheld effects.
+
+Two kinds of twin:
+
+- an analytic stand-in (tests/_diagnosis_helpers.py): a linear model with
+  known signatures and scatter, so the statistics are tested alone;
+- the shipped DEM effect library (graincal/data/effect_library.nc, built by
+  benchmarks/effect_library.py on our engine at the quick preset): the twin
+  runs are DEM runs with the effect switched on, from seeds the diagnosis's
+  model never saw, plus noise at the paper's scatter.
+
+Held-out criterion ("the gap shrinks to within the noise"): the held-out
+observables' chi-square sum(z^2) after the top effect is added is below the
+99th percentile of chi-square with one degree of freedom per observable
+(consistent with the model at the 1% level), where before it was above it or
+larger. A single |z| < 2 on every observable would fail 19% of perfect
+four-observable twins by chance alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from _diagnosis_helpers import analytic_library
+from graincal.diagnosis import (SignatureModel, diagnose, load_observations,
+                                maize_observations, save_observations)
+from graincal.effects import EFFECTS
+from graincal.twin import load_library, twin_observations
+
+
+def _chi2_ok(z) -> bool:
+    z = np.asarray(z, float)
+    return float(np.sum(z**2)) < stats.chi2.ppf(0.99, z.size)
+
+
+# ------------------------------------------------------------------ analytic stand-in
+@pytest.fixture(scope="module")
+def analytic():
+    return analytic_library(seed=0)
+
+
+@pytest.mark.parametrize("effect", list(EFFECTS))
+def test_analytic_twin_ranks_the_hidden_effect_first(analytic, effect):
+    d = diagnose(twin_observations(analytic, f"twin:{effect}", seed=3), analytic)
+    assert d.significant_gap
+    assert d.top == effect, d.ranking[["effect", "dbic"]]
+    # its fitted strength is the hidden one within 3 of its fit's standard errors: the
+    # signature noise of the analytic library is 1/ref of the scatter, so within 50%
+    assert d.ranking.loc[0, "strength"] == pytest.approx(EFFECTS[effect].reference, rel=0.5)
+    assert _chi2_ok(d.holdout["z_after"])
+
+
+def test_analytic_twin_without_effect_reports_nothing_significant(analytic):
+    d = diagnose(twin_observations(analytic, "twin:none", seed=3), analytic)
+    assert not d.significant_gap
+    assert d.top is None and d.supported == []
+    assert "nothing significant remains" in d.verdict
+
+
+def test_analytic_twin_with_two_effects_finds_the_larger(analytic):
+    d = diagnose(twin_observations(analytic, "twin:rolling_resistance+particle_density",
+                                   seed=3), analytic)
+    assert d.top == "rolling_resistance"
+
+
+def test_false_alarm_rate_of_the_no_effect_twin_is_near_alpha():
+    # 60 libraries x noise seeds without any effect: the gap test at alpha = 0.05 may
+    # fire in about 5% of them; a binomial 99.9% bound on 60 trials at p = 0.05 is 10
+    alarms = 0
+    for s in range(60):
+        lib = analytic_library(seed=100 + s)
+        alarms += diagnose(twin_observations(lib, "twin:none", seed=s), lib).top is not None
+    assert alarms <= stats.binom.ppf(0.999, 60, 0.05)
+
+
+def test_trend_along_the_load_is_found_and_named():
+    lib = analytic_library(seed=1, scatter=0.3)
+    obs = twin_observations(lib, "twin:none", seed=0)
+    sel = obs["quantity"] == "discharge_s"
+    obs.loc[sel, "mean"] *= 1 + 0.4 * obs.loc[sel, "mass_kg"]     # +4% per 0.1 kg
+    d = diagnose(obs, lib, holdout=None)
+    t = d.trends.set_index("quantity")
+    assert bool(t.loc["discharge_s", "significant"])
+    assert t.loc["discharge_s", "slope_per_kg"] == pytest.approx(0.4, abs=4 * t.loc[
+        "discharge_s", "slope_std"])
+    assert "discharge_s changes with the load" in d.verdict
+
+
+def test_a_wider_bin_histogram_is_a_distribution_mismatch(analytic):
+    model = SignatureModel.from_library(analytic)
+    obs = twin_observations(analytic, "twin:none", seed=0)
+    rng = np.random.default_rng(0)
+    same = rng.multinomial(450, model.base_hist["p-w"] / model.base_hist["p-w"].sum())
+    b = np.arange(1, 13)
+    wide = np.exp(-0.5 * ((b - 3.8) / 2.5) ** 2)
+    wider = rng.multinomial(450, wide / wide.sum())
+    i = obs.index[(obs["condition"] == "p-w") & (obs["quantity"] == "avg_bin")][0]
+    obs.at[i, "hist"] = list(map(float, same))
+    d_same = diagnose(obs, analytic).distributions.set_index("observable")
+    obs.at[i, "hist"] = list(map(float, wider))
+    d_wide = diagnose(obs, analytic).distributions.set_index("observable")
+    key = "drop|p-w|bin histogram"
+    assert d_same.loc[key, "p"] > 0.01
+    assert d_wide.loc[key, "significant"] and d_wide.loc[key, "observed_std"] > \
+        d_wide.loc[key, "model_std"]
+
+
+# ------------------------------------------------------------------ bad input
+def test_observation_table_errors_name_the_problem(analytic, tmp_path):
+    obs = twin_observations(analytic, "twin:none")
+    bad = obs.copy()
+    bad.loc[2, "mean"] = math.nan
+    with pytest.raises(ValueError, match="row 3: column 'mean' must be a finite number"):
+        diagnose(bad, analytic)
+    bad = obs.copy()
+    bad.loc[0, "quantity"] = "aor_deg"
+    with pytest.raises(ValueError, match="'aor_deg' is not a drop observable"):
+        diagnose(bad, analytic)
+    bad = obs.copy()
+    bad.loc[1, "std"] = 0.0
+    with pytest.raises(ValueError, match="'std' must be > 0"):
+        diagnose(bad, analytic)
+    with pytest.raises(ValueError, match="lacks the columns \\['repeats'\\]"):
+        diagnose(obs.drop(columns="repeats"), analytic)
+    with pytest.raises(ValueError, match="held-out conditions \\['funnel\\|0.45 kg'\\]"):
+        diagnose(obs, analytic, holdout="funnel|0.45 kg")
+    with pytest.raises(ValueError, match="no signature of \\['cohesion'\\]"):
+        diagnose(obs, analytic, effects=["cohesion"])
+    with pytest.raises(ValueError, match="repeats the observable"):
+        diagnose(pd.concat([obs, obs.iloc[:1]]), analytic)
+    p = save_observations(obs, tmp_path / "obs.csv")
+    back = load_observations(p)
+    assert np.allclose(back["mean"], obs["mean"]) and back["hist"][0] == obs["hist"][0]
+    with pytest.raises(ValueError, match="must be in \\[0, 0.4\\]"):
+        EFFECTS["rolling_resistance"].apply(None, 1.4)
+
+
+# ------------------------------------------------------------------ the DEM library
+@pytest.fixture(scope="module")
+def library():
+    return load_library()
+
+
+def test_shipped_library_is_complete_and_its_signatures_stand_out(library):
+    model = SignatureModel.from_library(library)
+    assert np.all(np.isfinite(model.y0)), "a base observable has no finite value"
+    # every effect changes at least one observable by more than 3 run-to-run stds at
+    # its reference strength ("a strength that matters")
+    for e, info in model.effects.items():
+        shift = np.abs(model.signatures[e].to_numpy() * info["reference"])
+        assert np.nanmax(shift / np.sqrt(model.sim_sd**2 + model.var_y0)) > 3, e
+
+
+@pytest.mark.parametrize("effect", list(EFFECTS))
+def test_dem_twin_ranks_the_hidden_effect_first_and_closes_the_held_out_gap(library, effect):
+    d = diagnose(twin_observations(library, f"twin:{effect}", seed=1), library)
+    assert d.significant_gap
+    assert d.top == effect, d.ranking[["effect", "dbic"]].head(3)
+    assert _chi2_ok(d.holdout["z_after"]), d.holdout
+
+
+def test_dem_twin_without_effect_reports_nothing_significant(library):
+    d = diagnose(twin_observations(library, "twin:none", seed=1), library)
+    assert not d.significant_gap and d.top is None
+
+
+def test_dem_twin_with_two_effects_finds_the_larger(library):
+    d = diagnose(twin_observations(library, "twin:rolling_resistance+particle_density",
+                                   seed=1), library)
+    assert d.top == "rolling_resistance"
+
+
+def test_embedded_maize_diagnosis_locates_the_aor_gap(library):
+    # the quick calibration could not reach the measured AoR (28.5 deg): its best was
+    # about 20 deg, at the ppd bound. The diagnosis must find that residual.
+    d = diagnose(maize_observations(2), library)
+    r = d.residuals.set_index("observable")
+    assert bool(r.loc["funnel|0.45 kg|aor_deg", "significant"])
+    assert r.loc["funnel|0.45 kg|aor_deg", "residual"] > 0
+    assert bool(r.loc["funnel|0.45 kg|aor_deg", "extrapolated"])
+
+
+# ------------------------------------------------------------------ CLI
+def test_cli_twin_then_diagnose_writes_the_report(analytic, tmp_path, capsys):
+    from graincal.cli import main
+
+    lib = tmp_path / "analytic.nc"
+    analytic.to_netcdf(lib)
+    out = tmp_path / "twin.csv"
+    assert main(["twin", "--effect", "rolling_resistance", "--library", str(lib), "--out",
+                 str(out), "--seed", "4"]) == 0
+    assert main(["diagnose", "--observations", str(out), "--library", str(lib), "--results",
+                 str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "Which: rolling_resistance explains the gap best" in text
+    md = (tmp_path / "diagnosis" / "twin.md").read_text()
+    for fig in ("twin_residuals.png", "twin_signatures.png", "twin_holdout.png"):
+        assert fig in md and (tmp_path / "diagnosis" / fig).stat().st_size > 5000
+    ranking = pd.read_csv(tmp_path / "diagnosis" / "twin_ranking.csv")
+    assert ranking.loc[0, "effect"] == "rolling_resistance"
+    # a twin the library does not hold is refused, and names the way out
+    assert main(["twin", "--effect", "rolling_resistance=0.3", "--library", str(lib),
+                 "--out", str(out)]) == 2
+    assert "--simulate" in capsys.readouterr().err
+
+
+def test_cli_diagnose_on_the_embedded_maize_data(tmp_path, capsys):
+    from graincal.cli import main
+
+    assert main(["diagnose", "--results", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "funnel|0.45 kg|aor_deg" in text
+    assert (tmp_path / "diagnosis" / "maize-2.md").exists()
+
+
+def test_shipped_library_reproduces_on_this_engine(library):
+    """The library is our engine's output, not numbers typed in: rerunning its first base
+    drop run (plate p-w) with the recorded seed gives the same bin histogram. The rig
+    drops one kernel at a time, so a rounding difference on another CPU can move a kernel
+    to a neighbouring bin at most now and then: two kernels of 150 may move (the
+    seed-to-seed scatter of the average bin number is several times larger)."""
+    import json
+
+    import graincal
+    from graincal.twin import PLATES, LibraryRun
+
+    cfgs = json.loads(library.attrs["configs"])
+    key = "drop|p-w|avg_bin"
+    seed = int(library["seed"].sel(config="base#0", key=key))
+    setup = graincal.maize_setup(2, str(library.attrs["preset"]))
+    point = json.loads(library.attrs["point"])
+    out = LibraryRun(setup, point, cfgs, "drop")({"config": 0, "plate": PLATES.index("p-w")},
+                                                 seed)
+    stored = library["hist"].sel(config="base#0", plate="p-w").values
+    moved = np.abs(out["bin_count"].values - stored[:out.sizes["bin"]]).sum() / 2
+    assert moved <= 2
+    assert float(out["avg_bin"]) == pytest.approx(float(library["value"].sel(
+        config="base#0", key=key)), abs=2 / 150 + 1e-12)
