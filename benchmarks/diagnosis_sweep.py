@@ -59,6 +59,7 @@ def main() -> None:
                              model)
                 h += d.top == expect
                 z = d.holdout["z_after"].to_numpy() if len(d.holdout) else np.zeros(0)
+                z = z[np.isfinite(z)]
                 c += float(np.sum(z**2)) < stats.chi2.ppf(0.99, max(z.size, 1))
                 if sc == 1.0:
                     confusion.setdefault(hidden, {}).setdefault(str(d.top), 0)

@@ -9,7 +9,11 @@ funnel loads of ``graincal.twin.LIBRARY_MASSES``; the campaigns go to
 
     python benchmarks/effect_library.py --results /tmp/effect_library --workers 2
 
-prints the wall time and writes the summary to graincal/data/effect_library.nc.
+prints the wall time and writes the summary to graincal/data/effect_library.nc. A run that
+blows up twice is repeated from another seed (``graincal.twin.LibraryRun``); rerunning the same
+command re-evaluates runs recorded as failed. ``--only NAMES --results OTHER_FOLDER`` builds
+some configurations again (e.g. after a reference strength changed in ``graincal.EFFECTS``)
+and merges them into the existing file in place of the same-named ones.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ import time
 from pathlib import Path
 
 import graincal
-from graincal.twin import build_library
+from graincal.twin import build_library, library_configs, load_library, merge_libraries
 
 #: The quick main job's calibrated point (results/maize-2 of a clean-clone run).
 QUICK_POINT = {"restitution_pw": 0.730, "restitution_pp": 0.486,
@@ -33,15 +37,32 @@ def main() -> None:
     ap.add_argument("--out", default=str(Path(graincal.__file__).parent / "data" /
                                          "effect_library.nc"))
     ap.add_argument("--tests", default="drop,funnel")
+    ap.add_argument("--only", help="comma-separated configuration names to build (e.g. an "
+                                   "effect rerun at a new reference strength), merged into "
+                                   "--out in place of the same-named ones")
     a = ap.parse_args()
     setup = graincal.maize_setup(2, "quick")
+    configs = library_configs()
+    if a.only:
+        names = a.only.split(",")
+        configs = [c for c in configs if c["name"] in names]
+        if len(configs) != len(names):
+            raise SystemExit(f"unknown configurations in --only: {names}")
     t0 = time.perf_counter()
-    lib = build_library(setup, QUICK_POINT, a.results, executor=a.workers,
+    lib = build_library(setup, QUICK_POINT, a.results, configs=configs, executor=a.workers,
                         tests=a.tests.split(","))
     wall = time.perf_counter() - t0
     lib.attrs["build_wall_s"] = wall
     lib.attrs["build_command"] = "python benchmarks/effect_library.py"
-    lib.to_netcdf(a.out)
+    if a.only:
+        base = load_library(a.out)
+        lib = merge_libraries(base, lib)
+        lib.attrs["build_wall_s"] = float(base.attrs.get("build_wall_s", 0)) + wall
+        lib.attrs["build_command"] = (str(base.attrs.get("build_command", "")) +
+                                      f"; python benchmarks/effect_library.py --only {a.only}")
+    tmp = Path(a.out).with_suffix(".tmp.nc")
+    lib.to_netcdf(tmp)
+    tmp.replace(a.out)
     print(f"effect library: {lib.sizes['config']} configurations x {lib.sizes['key']} "
           f"observables in {wall:.0f} s of wall time ({a.workers} workers) -> {a.out}")
 

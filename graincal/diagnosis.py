@@ -8,7 +8,8 @@ Inputs
   :func:`graincal.twin.twin_observations`): ``test`` (``drop`` or ``funnel``),
   ``condition`` (the plate ``p-w``/``p-p``, or the load ``"0.2 kg"``),
   ``mass_kg`` (funnel load [kg]), ``quantity`` (``avg_bin``, ``bin_std``,
-  ``aor_deg``, ``discharge_s``, ``t50_s``, ``heap_radius``), ``mean``,
+  ``aor_deg``, ``discharge_s``, ``t50_s``, ``heap_radius``; and test ``sample``,
+  condition ``all``: ``kernel_mass`` [kg], the mean mass of one kernel), ``mean``,
   ``std`` (of one repeat) and ``repeats``; optionally ``hist``, the bin
   counts of a drop test.
 - **The calibrated model and its effect library**
@@ -16,8 +17,10 @@ Inputs
   seeds, and their run-to-run scatter), its Jacobian with respect to the four
   calibrated parameters, and each registered effect's signature at its
   reference strength, all at the library's conditions. Conditions between
-  library loads are interpolated linearly in the load, beyond them
-  extrapolated (and flagged).
+  library loads are interpolated linearly in the load (a line through all of
+  them). Beyond them (flagged ``extrapolated``), times are extrapolated on that
+  line (a constant discharge rate) and the AoR and heap radius keep the
+  nearest load's value (a heap's angle saturates with its size).
 
 The model (:class:`SignatureModel`) is linear around the calibrated point:
 ``y(c) = y0(c) + J(c) dtheta + S_k(c) s_k``, with bounds on the calibrated
@@ -35,9 +38,12 @@ What it reports (:func:`diagnose`, a :class:`Diagnosis`)
    model per effect (the same plus the effect's strength) are fitted by
    weighted least squares; the criterion is BIC (Schwarz 1978): dBIC = BIC(base)
    - BIC(effect), 2 ln(Bayes factor) to first order. An effect is *supported*
-   when dBIC > 6 ("strong" on the Kass & Raftery 1995 scale) and it is
-   *distinguished* from the runner-up when its BIC is more than 2 lower.
-   A significant gap is one whose base-model chi-square has p < 0.05.
+   when dBIC > 6 ("strong" on the Kass & Raftery 1995 scale: a likelihood-ratio
+   chi-square above 6 + ln n, p < 0.004 for n = 12) and it is *distinguished*
+   from the runner-up when its BIC is more than 2 lower. The base model's
+   chi-square (its p-value: is a significant gap left at all?) is reported
+   beside it; a gap concentrated in a few observables can be significant by BIC
+   and not by the global chi-square, which spreads its power over all of them.
 3. **How far**: the base and the top effect's model are fitted on the
    conditions left after the held-out ones (default: the largest funnel
    load), and their predictions are compared with the held-out observations
@@ -76,7 +82,11 @@ SUPPORT_DBIC = 6.0
 DISTINCT_DBIC = 2.0
 #: Significance level of the residual and gap tests.
 ALPHA = 0.05
-_REL = {"discharge_s", "t50_s", "heap_radius"}
+_REL = {"discharge_s", "t50_s", "heap_radius", "kernel_mass"}
+#: Quantities that grow with the funnel load (a constant discharge rate, Beverloo's law):
+#: extrapolated linearly in the load beyond the library's loads; the others keep the
+#: nearest load's value there.
+_EXTENSIVE = {"discharge_s", "t50_s"}
 _COLUMNS = ("test", "condition", "mass_kg", "quantity", "mean", "std", "repeats")
 
 
@@ -108,6 +118,8 @@ def _check_observations(obs: pd.DataFrame, where: str) -> pd.DataFrame:
                 raise ValueError(f"{row}: a funnel observation needs a positive 'mass_kg'. "
                                  f"Got {r['mass_kg']!r}.")
             out.loc[i, "condition"] = f"{m:g} kg"
+        elif r["test"] == "sample":
+            out.loc[i, "condition"] = "all"
         elif r["condition"] not in ("p-w", "p-p"):
             raise ValueError(f"{row}: a drop observation's condition must be 'p-w' or 'p-p'. "
                              f"Got {r['condition']!r}.")
@@ -144,7 +156,8 @@ def save_observations(obs: pd.DataFrame, path: str | Path) -> Path:
 
 def maize_observations(sample: int = 2) -> pd.DataFrame:
     """The embedded maize measurements of one sample as an observation table (Table 1: the
-    average bin numbers on both plates; Table 2: AoR and discharge time at 0.45 kg)."""
+    average bin numbers on both plates; Table 2: AoR and discharge time at 0.45 kg; for
+    sample 2 also the kernel mass of the paper's drop test, 0.383 g)."""
     from .experiments import embedded_drop_experiment, embedded_funnel_experiment
 
     drop = embedded_drop_experiment()
@@ -170,6 +183,12 @@ def maize_observations(sample: int = 2) -> pd.DataFrame:
                      "std": float(r["discharge_s_std"]), "repeats": int(r["repeats"])})
     if not rows:
         raise ValueError(f"maize_observations: no embedded measurement of sample {sample!r}.")
+    if sample == 2:
+        # the paper's drop test feeds 300 kernels at 0.005 kg/s for 23 s: 0.383 g a kernel
+        # (the mass our particle density comes from; 1% std, as for any weighed kernel mass)
+        rows.append({"test": "sample", "condition": "all", "mass_kg": math.nan,
+                     "quantity": "kernel_mass", "mean": 0.005 * 23 / 300,
+                     "std": 0.01 * 0.005 * 23 / 300, "repeats": 1})
     return _check_observations(pd.DataFrame(rows), "maize_observations")
 
 
@@ -268,14 +287,28 @@ class SignatureModel:
             jac[p] = np.where(stepped, j, 0.0)
             vjac[p] = np.where(stepped, (sd**2 + var0) / step**2, 0.0)
         sig, vsig = {}, {}
+        cfgs = {c["name"]: c for c in json.loads(library.attrs["configs"])}
         for e, info in effects.items():
             name = f"s:{e}"
             if name not in names:
                 continue
             d = val[list(names).index(name)]
-            ref = float(info["reference"])
+            # the strength the signature run was made at (the registry's reference when built)
+            ref = float(cfgs.get(name, {}).get("effects", {}).get(e, info["reference"]))
+            info["reference"] = ref
             sig[e] = (d - y0) / ref
             vsig[e] = (sd**2 + var0) / ref**2
+            # tests the effect cannot change: exactly zero (libraries written before the
+            # effects recorded their tests take them from the registry)
+            from .effects import EFFECTS
+
+            tests = info.get("tests") or (list(EFFECTS[e].tests) if e in EFFECTS
+                                          else ["drop", "funnel"])
+            info["tests"] = list(tests)
+            tk = library["test"].values.astype(str)
+            off = ~np.isin(tk, tests) & (tk != "sample")   # the kernels themselves: any
+            sig[e] = np.where(off, 0.0, sig[e])
+            vsig[e] = np.where(off, 0.0, vsig[e])
         hist = {}
         if "hist" in library:
             h = library["hist"].values[is_base]
@@ -302,11 +335,11 @@ class SignatureModel:
         extra = np.zeros(len(obs), bool)
         for i, r in enumerate(obs.itertuples(index=False)):
             same = (self.test == r.test) & (self.quantity == r.quantity)
-            if r.test == "drop":
+            if r.test in ("drop", "sample"):
                 hit = np.flatnonzero(same & (self.condition == r.condition))
                 if hit.size != 1:
-                    raise ValueError(f"The effect library has no drop observable "
-                                     f"{r.quantity!r} on plate {r.condition!r}.")
+                    raise ValueError(f"The effect library has no {r.test} observable "
+                                     f"{r.quantity!r} at condition {r.condition!r}.")
                 W[i, hit[0]] = 1.0
                 continue
             idx = np.flatnonzero(same & np.isfinite(self.y0))
@@ -318,15 +351,23 @@ class SignatureModel:
             if idx.size < 2:
                 raise ValueError(f"The effect library has {idx.size} funnel loads for "
                                  f"{r.quantity!r}; two are needed to reach {r.mass_kg:g} kg.")
+            mk = float(r.mass_kg)
+            extra[i] = not (m.min() <= mk <= m.max())
+            if extra[i] and r.quantity not in _EXTENSIVE:
+                # an intensive quantity (the AoR of a heap, the heap's radius) saturates
+                # with the load: beyond the library's loads it keeps the nearest one's value
+                W[i, idx[np.argmin(np.abs(m - mk))]] = 1.0
+                continue
             X = np.column_stack([np.ones_like(m), m])
-            x = np.array([1.0, float(r.mass_kg)])
+            x = np.array([1.0, mk])
             W[i, idx] = x @ np.linalg.pinv(X)
-            extra[i] = not (m.min() <= float(r.mass_kg) <= m.max())
         return W, extra
 
-    def design(self, obs: pd.DataFrame, effect: str | None = None) -> dict[str, Any]:
+    def design(self, obs: pd.DataFrame, effect: str | Sequence[str] | None = None
+               ) -> dict[str, Any]:
         """The linear model mapped onto ``obs``: prediction at the calibrated point, base
-        Jacobian, the effect's signature and the variances of each."""
+        Jacobian, the effects' signatures (columns of ``S``) and the variances of each;
+        ``known`` flags the observations where every signature asked for is known."""
         W, extra = self.weights(obs)
         nan0 = lambda a: np.nan_to_num(a, nan=0.0)  # noqa: E731
         if np.any(W[:, ~np.isfinite(self.y0)] != 0):
@@ -336,22 +377,37 @@ class SignatureModel:
                "J": W @ nan0(self.jacobian.to_numpy()),
                "varJ": (W**2) @ nan0(self.var_jacobian.to_numpy()),
                "params": list(self.jacobian.columns), "extrapolated": extra, "W": W}
-        if effect is not None:
-            s = self.signatures[effect].to_numpy()
-            if np.any(W[:, ~np.isfinite(s)] != 0):
-                raise ValueError(f"The effect library's signature of {effect!r} lacks an "
-                                 f"observable the observations need (its run failed).")
-            out["S"] = W @ nan0(s)
-            out["varS"] = (W**2) @ nan0(self.var_signatures[effect].to_numpy())
+        names = _effects_tuple(effect)
+        # observations where every requested signature is known (a signature run that
+        # clogged or failed leaves its observables unknown)
+        out["known"] = np.ones(len(obs), bool)
+        out["S"] = np.zeros((len(obs), len(names)))
+        out["varS"] = np.zeros((len(obs), len(names)))
+        for k, e in enumerate(names):
+            s = self.signatures[e].to_numpy()
+            out["known"] &= ~np.any((W != 0) & ~np.isfinite(s)[None, :], axis=1)
+            out["S"][:, k] = W @ nan0(s)
+            out["varS"][:, k] = (W**2) @ nan0(self.var_signatures[e].to_numpy())
         return out
+
+
+def _effects_tuple(effect: str | Sequence[str] | None) -> tuple[str, ...]:
+    if effect is None:
+        return ()
+    return (effect,) if isinstance(effect, str) else tuple(effect)
 
 
 # ------------------------------------------------------------------ fitting
 @dataclass
 class Fit:
-    """A weighted least-squares fit of the linear model to observations."""
+    """A weighted least-squares fit of the linear model to observations.
 
-    effect: str | None
+    ``effect`` is the effect's name (a tuple of names for several), ``strength`` the
+    first effect's fitted strength and ``strengths`` all of them; ``used`` flags the
+    observations it was fitted to (those where its signatures are known);
+    ``prediction`` and ``sigma`` are at those."""
+
+    effect: str | tuple[str, ...] | None
     dtheta: dict[str, float]
     strength: float
     chi2: float
@@ -360,45 +416,69 @@ class Fit:
     k: int
     prediction: np.ndarray
     sigma: np.ndarray
+    strengths: dict[str, float] = field(default_factory=dict)
+    used: np.ndarray | None = None
 
     @property
     def bic(self) -> float:
         return -2.0 * self.loglik + self.k * math.log(self.n)
 
 
-def _fit(model: SignatureModel, obs: pd.DataFrame, effect: str | None) -> Fit:
-    d = model.design(obs, effect)
+def _variance(d: dict, var_exp: np.ndarray, used: list[int], dth: np.ndarray,
+              s: np.ndarray) -> np.ndarray:
+    return (var_exp + d["var0"] + (d["varJ"][:, used] * dth**2).sum(axis=1)
+            + (d["varS"] * s**2).sum(axis=1))
+
+
+def _fit(model: SignatureModel, obs: pd.DataFrame,
+         effect: str | Sequence[str] | None) -> Fit:
+    names = _effects_tuple(effect)
+    known = model.design(obs, names)["known"]
+    obs = obs[known].reset_index(drop=True)
+    d = model.design(obs, names)
     y = obs["mean"].to_numpy(float)
     var_exp = obs["std"].to_numpy(float) ** 2 / obs["repeats"].to_numpy(float)
     params = d["params"]
     used = [j for j, p in enumerate(params) if np.any(d["J"][:, j] != 0)]
-    A = d["J"][:, used]
+    A = np.column_stack([d["J"][:, used], d["S"]])
     lo = [BASE_BOUNDS[params[j]][0] - model.point[params[j]] for j in used]
     hi = [BASE_BOUNDS[params[j]][1] - model.point[params[j]] for j in used]
-    if effect is not None:
-        A = np.column_stack([A, d["S"]])
-        b = model.effects[effect]["bounds"]
+    for e in names:
+        b = model.effects[e]["bounds"]
         lo.append(float(b[0]))
         hi.append(float(b[1]))
     lo_a, hi_a = np.array(lo, float), np.array(hi, float)
+    nu = len(used)
     x = np.zeros(A.shape[1])
     for _ in range(4):        # the variance depends on the fitted values: iterate
-        var = var_exp + d["var0"] + (d["varJ"][:, used] * x[:len(used)] ** 2).sum(axis=1)
-        if effect is not None:
-            var = var + d["varS"] * x[-1] ** 2
-        w = 1.0 / np.sqrt(var)
+        w = 1.0 / np.sqrt(_variance(d, var_exp, used, x[:nu], x[nu:]))
         if A.shape[1]:
             x = lsq_linear(A * w[:, None], (y - d["y0"]) * w, bounds=(lo_a, hi_a)).x
-    var = var_exp + d["var0"] + (d["varJ"][:, used] * x[:len(used)] ** 2).sum(axis=1)
-    if effect is not None:
-        var = var + d["varS"] * x[-1] ** 2
+    var = _variance(d, var_exp, used, x[:nu], x[nu:])
     pred = d["y0"] + (A @ x if A.shape[1] else 0.0)
     r = y - pred
     chi2 = float(np.sum(r**2 / var))
     ll = float(-0.5 * np.sum(r**2 / var + np.log(2 * math.pi * var)))
     dth = {params[j]: float(x[i]) for i, j in enumerate(used)}
-    return Fit(effect, dth, float(x[-1]) if effect is not None else 0.0, chi2, ll, len(y),
-               A.shape[1], pred, np.sqrt(var))
+    st = {e: float(x[nu + k]) for k, e in enumerate(names)}
+    label = names[0] if len(names) == 1 else (names or None)
+    return Fit(label, dth, float(x[nu]) if names else 0.0, chi2, ll, len(y), A.shape[1],
+               pred, np.sqrt(var), st, known)
+
+
+def _predict(model: SignatureModel, obs: pd.DataFrame, f: Fit) -> tuple[np.ndarray, np.ndarray]:
+    """Prediction and its combined sigma (with the observations' own error) of fit ``f`` at
+    ``obs``, which may be conditions the fit never saw."""
+    names = tuple(f.strengths)
+    d = model.design(obs, names)
+    params = d["params"]
+    used = [params.index(k) for k in f.dtheta]
+    dth = np.array([f.dtheta[params[j]] for j in used])
+    s = np.array([f.strengths[e] for e in names])
+    pred = d["y0"] + (d["J"][:, used] @ dth if used else 0.0) + (d["S"] @ s if names else 0.0)
+    var_exp = obs["std"].to_numpy(float) ** 2 / obs["repeats"].to_numpy(float)
+    sd = np.sqrt(_variance(d, var_exp, used, dth, s))
+    return np.where(d["known"], pred, np.nan), np.where(d["known"], sd, np.nan)
 
 
 # ------------------------------------------------------------------ the diagnosis
@@ -418,7 +498,14 @@ class Diagnosis:
     ranking : per effect (fitted on the non-held-out conditions): fitted strength,
         chi2, BIC, ``dbic`` (BIC(base) - BIC(effect)), ``bayes_factor``, likelihood-ratio
         p, ``supported``, ``rank``.
-    holdout : per held-out observable: z before (base refit) and after (top effect).
+    holdout : per held-out observable: z before (base refit) and after (top effect, and the
+        second one when it is supported).
+    crossval : leave-one-load-out check of the top effect (or the best-ranked one): per
+        funnel load, the base model and the base model plus that effect refitted without
+        it, and their z on it (``z_before``, ``z_after``).
+    second : a second effect, supported when added to the top one (dBIC over the top
+        effect's model above SUPPORT_DBIC), else None; ``second_dbic`` is that gain for the
+        best candidate.
     verdict : one paragraph in words.
     """
 
@@ -438,6 +525,10 @@ class Diagnosis:
     verdict: str
     observations: pd.DataFrame
     model: SignatureModel
+    second: str | None = None
+    second_dbic: float = math.nan
+    pair_fit: Fit | None = None
+    crossval: pd.DataFrame | None = None
 
     @property
     def significant_gap(self) -> bool:
@@ -540,50 +631,91 @@ def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | 
     fits = {e: _fit(model, fit_obs, e) for e in names}
     rows = []
     for e, f in fits.items():
-        dbic = base.bic - f.bic
-        lr = max(2 * (f.loglik - base.loglik), 0.0)
+        # compared with the base model on the same observations (all of them unless the
+        # effect's signature is unknown somewhere)
+        b = base if f.used.all() else _fit(model, fit_obs[f.used].reset_index(drop=True), None)
+        dbic = b.bic - f.bic
+        lr = max(2 * (f.loglik - b.loglik), 0.0)
         rows.append({"effect": e, "parameter": model.effects[e]["parameter"],
                      "unit": model.effects[e]["unit"], "strength": f.strength,
                      "reference": float(model.effects[e]["reference"]), "chi2": f.chi2,
                      "bic": f.bic, "dbic": dbic,
                      "bayes_factor": math.exp(min(dbic / 2, 700)),
-                     "lr_p": float(stats.chi2.sf(lr, 1)), **{f"d_{k}": v for k, v in
+                     "lr_p": float(stats.chi2.sf(lr, 1)), "n_used": int(f.used.sum()),
+                     **{f"d_{k}": v for k, v in
                                                              f.dtheta.items()}})
     ranking = pd.DataFrame(rows).sort_values("dbic", ascending=False).reset_index(drop=True)
     ranking.insert(0, "rank", np.arange(1, len(ranking) + 1))
-    ranking["supported"] = (ranking["dbic"] > SUPPORT_DBIC) & (gap_p < ALPHA)
+    ranking["supported"] = ranking["dbic"] > SUPPORT_DBIC
     top = str(ranking.loc[0, "effect"]) if bool(ranking.loc[0, "supported"]) else None
     distinguished = bool(top is not None and (len(ranking) < 2 or
                          ranking.loc[0, "dbic"] - ranking.loc[1, "dbic"] > DISTINCT_DBIC))
+
+    # a second effect: added to the top one when that improves BIC by SUPPORT_DBIC again
+    second, pair_fit, second_dbic = None, None, math.nan
+    if top is not None and len(names) > 1:
+        best = None
+        for e in names:
+            if e == top:
+                continue
+            f2 = _fit(model, fit_obs, (top, e))
+            f1 = fits[top] if f2.used.sum() == fits[top].used.sum() else \
+                _fit(model, fit_obs[f2.used].reset_index(drop=True), top)
+            gain = f1.bic - f2.bic
+            if best is None or gain > best[0]:
+                best = (gain, e, f2)
+        second_dbic = best[0]
+        if best[0] > SUPPORT_DBIC:
+            second, pair_fit = best[1], best[2]
 
     # 3. how far: predictions of the held-out conditions
     hold_rows = []
     if len(test_obs):
         after_effect = top if top is not None else str(ranking.loc[0, "effect"])
-        for label, f in (("before", base), ("after", fits[after_effect])):
-            dd = model.design(test_obs, f.effect)
-            pred = dd["y0"] + sum(dd["J"][:, dd["params"].index(k)] * v
-                                  for k, v in f.dtheta.items())
-            vv = (test_obs["std"].to_numpy(float) ** 2 / test_obs["repeats"].to_numpy(float)
-                  + dd["var0"])
-            if f.effect is not None:
-                pred = pred + dd["S"] * f.strength
-                vv = vv + dd["varS"] * f.strength**2
-            for k, v in f.dtheta.items():
-                vv = vv + dd["varJ"][:, dd["params"].index(k)] * v**2
+        after = fits[after_effect] if second is None else pair_fit
+        for label, f in (("before", base), ("after", after)):
+            pred, sd = _predict(model, test_obs, f)
             for i, r in enumerate(test_obs.itertuples(index=False)):
                 if label == "before":
                     hold_rows.append({"observable": _label(r), "observed": r.mean})
-                row = hold_rows[i] if label == "after" else hold_rows[-1]
+                row = hold_rows[i]
                 row[f"pred_{label}"] = float(pred[i])
-                row[f"sigma_{label}"] = float(math.sqrt(vv[i]))
-                row[f"z_{label}"] = float((r.mean - pred[i]) / math.sqrt(vv[i]))
+                row[f"sigma_{label}"] = float(sd[i])
+                row[f"z_{label}"] = float((r.mean - pred[i]) / sd[i])
+        if second is not None:
+            after_effect = f"{after_effect}+{second}"
         for row in hold_rows:
             row["effect"] = after_effect
     holdout_df = pd.DataFrame(hold_rows)
-    verdict = _verdict(residuals, trends, ranking, top, distinguished, gap_p, holdout_df, held)
+    crossval = _crossval(model, obs, cond, top if top is not None
+                         else str(ranking.loc[0, "effect"]))
+    verdict = _verdict(residuals, trends, ranking, top, distinguished, gap_p, holdout_df, held,
+                       second, second_dbic, pair_fit)
     return Diagnosis(residuals, trends, distributions, ranking, holdout_df, base.chi2, dof,
-                     gap_p, top, distinguished, held, base, fits, verdict, obs, model)
+                     gap_p, top, distinguished, held, base, fits, verdict, obs, model, second,
+                     second_dbic, pair_fit, crossval)
+
+
+def _crossval(model: SignatureModel, obs: pd.DataFrame, cond: np.ndarray,
+              effect: str) -> pd.DataFrame:
+    """Leave one funnel load out: the base model and the base model plus ``effect`` are
+    refitted on every other condition and predict the load left out (the effect chosen
+    once, by the main ranking). NaN where the effect's signature is unknown."""
+    rows = []
+    loads = [c for c in dict.fromkeys(cond) if c.startswith("funnel|")]
+    if len(loads) < 2:
+        return pd.DataFrame(columns=["held_out", "observable", "observed", "z_before",
+                                     "z_after", "effect"])
+    for c in loads:
+        tr = obs[cond != c].reset_index(drop=True)
+        te = obs[cond == c].reset_index(drop=True)
+        pb, sb = _predict(model, te, _fit(model, tr, None))
+        pa, sa = _predict(model, te, _fit(model, tr, effect))
+        for i, r in enumerate(te.itertuples(index=False)):
+            rows.append({"held_out": c, "observable": _label(r), "observed": r.mean,
+                         "z_before": (r.mean - pb[i]) / sb[i],
+                         "z_after": (r.mean - pa[i]) / sa[i], "effect": effect})
+    return pd.DataFrame(rows)
 
 
 def _holm(p: np.ndarray) -> np.ndarray:
@@ -668,7 +800,8 @@ def _pool(table: np.ndarray) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held) -> str:
+def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held, second=None,
+             second_dbic=math.nan, pair_fit=None) -> str:
     sig = res[res["significant"]]
     parts = []
     if len(sig):
@@ -683,9 +816,11 @@ def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held) -> str
     for r in tr.itertuples():
         parts.append(f"The relative residual of {r.quantity} changes with the load by "
                      f"{100 * r.slope_per_kg:+.1f}% per kg (p = {r.p:.2g}).")
-    if gap_p >= ALPHA:
+    if top is None and gap_p >= ALPHA:
         parts.append(f"Which: after recalibrating the four parameters nothing significant "
-                     f"remains (chi-square p = {gap_p:.2g}); no unmodelled effect is needed.")
+                     f"remains (chi-square p = {gap_p:.2g}; best effect dBIC "
+                     f"{ranking.loc[0, 'dbic']:.1f} <= {SUPPORT_DBIC:g}); no unmodelled effect "
+                     f"is needed.")
     elif top is None:
         parts.append(f"Which: a significant gap remains after recalibration (p = {gap_p:.2g}) "
                      f"but no registered effect explains it (best dBIC "
@@ -697,6 +832,10 @@ def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held) -> str
         parts.append(f"Which: {top} explains the gap best ({r0['parameter']} = "
                      f"{r0['strength']:.3g} {r0['unit']}, dBIC = {r0['dbic']:.1f}, Bayes factor "
                      f"{r0['bayes_factor']:.3g}){tie}.")
+        if second is not None:
+            parts.append(f"A second effect adds to it: {second} (strength "
+                         f"{pair_fit.strengths[second]:.3g}, dBIC {second_dbic:.1f} over "
+                         f"{top} alone).")
     if len(hold):
         b = np.abs(hold["z_before"]).max()
         a = np.abs(hold["z_after"]).max()

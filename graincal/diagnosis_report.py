@@ -74,7 +74,9 @@ def plot_signatures(diag: Diagnosis, path: Path, n_effects: int = 3) -> Path:
     ax.bar(x - 0.4 + w / 2, resid, w, color="k", label="residual, base model recalibrated")
     for k, e in enumerate(diag.ranking["effect"].head(n_effects)):
         f = diag.fits[e]
-        ax.bar(x - 0.4 + w * (k + 1.5), (f.prediction - base.prediction) / base.sigma, w,
+        pred = np.full(len(obs), np.nan)
+        pred[f.used] = f.prediction       # unknown where the effect's signature is unknown
+        ax.bar(x - 0.4 + w * (k + 1.5), (pred - base.prediction) / base.sigma, w,
                label=f"{e} (dBIC {diag.ranking.set_index('effect').loc[e, 'dbic']:.1f})")
     ax.axhline(0, color="0.5", lw=0.8)
     ax.set_xticks(x, labels, rotation=60, ha="right", fontsize=7)
@@ -131,7 +133,7 @@ def write_diagnosis_report(diag: Diagnosis, folder: str | Path, name: str = "dia
     figs = [plot_residual_map(diag, out / f"{name}_residuals.png"),
             plot_signatures(diag, out / f"{name}_signatures.png"),
             plot_holdout(diag, out / f"{name}_holdout.png")]
-    for t in ("residuals", "trends", "distributions", "ranking", "holdout"):
+    for t in ("residuals", "trends", "distributions", "ranking", "holdout", "crossval"):
         getattr(diag, t).to_csv(out / f"{name}_{t}.csv", index=False)
     m = diag.model
     res = diag.residuals[["observable", "observed", "model", "residual", "sigma", "z",
@@ -163,6 +165,13 @@ def write_diagnosis_report(diag: Diagnosis, folder: str | Path, name: str = "dia
     if len(diag.holdout):
         lines += ["## 3. How far", "", f"Held out of every fit: {', '.join(diag.held_out)}.",
                   "", _md(diag.holdout), "", f"![held out]({figs[2].name})", ""]
+    if diag.crossval is not None and len(diag.crossval):
+        cv = diag.crossval
+        ok = np.isfinite(cv["z_after"])
+        lines += ["Leave one funnel load out (the effect chosen once, refitted per fold): "
+                  f"sum z^2 {float(np.sum(cv['z_before'][ok] ** 2)):.1f} before and "
+                  f"{float(np.sum(cv['z_after'][ok] ** 2)):.1f} after, on {int(ok.sum())} "
+                  "held-out observables.", "", _md(cv), ""]
     path = out / f"{name}.md"
     path.write_text("\n".join(lines))
     return path

@@ -69,6 +69,10 @@ class Effect:
     description : str
     switch : callable
         ``switch(setup, strength) -> setup``.
+    tests : tuple of str
+        The virtual tests it can change (``drop``, ``funnel``). On the others its signature
+        is exactly zero: the funnel's outlet is not part of the drop rig, so a run there
+        measures only the engine's scatter.
     """
 
     name: str
@@ -78,6 +82,7 @@ class Effect:
     bounds: tuple[float, float]
     description: str
     switch: Callable[[CalibrationSetup, float], CalibrationSetup]
+    tests: tuple[str, ...] = ("drop", "funnel")
 
     def apply(self, setup: CalibrationSetup, strength: float) -> CalibrationSetup:
         """``setup`` with this effect at ``strength`` (0: unchanged)."""
@@ -153,18 +158,18 @@ def _outlet(setup: CalibrationSetup, delta: float) -> CalibrationSetup:
 
 #: The registered effects (see the module docstring).
 EFFECTS: dict[str, Effect] = {e.name: e for e in (
-    Effect("size_distribution", "sigma_size", "1", 0.20, (0.0, 0.35),
+    Effect("size_distribution", "sigma_size", "1", 0.30, (0.0, 0.35),
            "log-normal kernel size, sigma of the log linear size", _size),
-    Effect("shape_mixture", "ellipsoid_fraction", "1", 0.6, (0.0, 1.0),
+    Effect("shape_mixture", "ellipsoid_fraction", "1", 1.0, (0.0, 1.0),
            "number fraction of ellipsoidal kernels of the same volume", _shape),
     Effect("rolling_resistance", "mu_r", "1", 0.15, (0.0, 0.4),
            "constant-moment rolling resistance of every contact", _rolling),
-    Effect("stiffness_softening", "log10_softening", "1", 0.7, (0.0, 1.5),
+    Effect("stiffness_softening", "log10_softening", "1", 1.0, (0.0, 1.5),
            "springs of both tests softened by 10**strength", _softening),
     Effect("particle_density", "density_change", "1", -0.2, (-0.45, 0.45),
            "relative change of the kernel density", _density),
     Effect("outlet_diameter", "outlet_change", "m", 0.003, (-0.006, 0.006),
-           "change of the funnel outlet diameter", _outlet),
+           "change of the funnel outlet diameter", _outlet, tests=("funnel",)),
 )}
 
 

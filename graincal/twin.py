@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+import dem
 import doe
 
 from .effects import EFFECTS, apply_effects
@@ -41,7 +42,7 @@ from .protocol import DropTest, FunnelTest
 from .setup import CalibrationSetup
 
 __all__ = ["LIBRARY_MASSES", "PLATES", "QUANTITIES", "library_configs", "build_library",
-           "summarise_library", "load_library", "twin_observations", "LibraryRun",
+           "summarise_library", "load_library", "merge_libraries", "twin_observations", "LibraryRun",
            "PAPER_SCATTER"]
 
 #: Funnel loads of the library [kg].
@@ -57,15 +58,18 @@ QUANTITIES: dict[str, dict[str, tuple[str, str]]] = {
                "discharge_s": ("s", "time until 99% of the mass left the funnel"),
                "t50_s": ("s", "time until 50% of the mass left the funnel"),
                "heap_radius": ("m", "95th-percentile radius of the heap")},
+    "sample": {"kernel_mass": ("kg", "mean mass of one kernel (a load over its count)")},
 }
 #: The paper's scatter (std of 3 repeats) of sample 2 (Tables 1-2); the twin's noise.
 #: The spreads of bin number, half-discharge time and heap radius are not
 #: measured in the paper: they get the relative scatter of the nearest
-#: measured quantity (avg_bin's 0.9%, discharge time's 1.2%).
+#: measured quantity (avg_bin's 0.9%, discharge time's 1.2%); the kernel mass gets 1%
+#: (weighing a thousand kernels of an 8.6% volume spread: 0.3%, rounded up).
 PAPER_SCATTER: dict[str, tuple[float, str]] = {
     "avg_bin": (0.030, "abs"), "bin_std": (0.009, "rel"),
     "aor_deg": (1.26, "abs"), "discharge_s": (29.33 / 2382, "rel"),
     "t50_s": (29.33 / 2382, "rel"), "heap_radius": (29.33 / 2382, "rel"),
+    "kernel_mass": (0.01, "rel"),
 }
 
 #: Step of each base parameter for the Jacobian (sign chosen to stay in range at the
@@ -81,7 +85,7 @@ _BASE_TESTS: dict[str, tuple[str, ...]] = {"restitution_pw": ("drop",),
 
 
 def library_configs(*, replicates: int = 3, twins: bool = True,
-                    pair: tuple[str, str] | None = ("rolling_resistance", "particle_density")
+                    pair: tuple[str, str] | None = ("rolling_resistance", "outlet_diameter")
                     ) -> list[dict[str, Any]]:
     """The configurations of a library build.
 
@@ -114,6 +118,10 @@ def library_configs(*, replicates: int = 3, twins: bool = True,
     return out
 
 
+#: Seed offset of a library run repeated after a blow-up.
+_RESEED = 104729
+
+
 @dataclass
 class LibraryRun:
     """Campaign evaluator of a library build: the point's ``config`` picks the
@@ -126,6 +134,19 @@ class LibraryRun:
     backend: str = "numba"
 
     def __call__(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
+        """Run the point; a run that blows up even at half the step fraction (the
+        evaluators' own retry) is run once more from another seed (another random fill or
+        release sequence: an equally valid sample of the same configuration), and its attrs
+        say so (``reseeded_from``)."""
+        try:
+            return self._run(point, seed)
+        except dem.SimulationError as exc:
+            first = str(exc).split(";")[0]
+        out = self._run(point, seed + _RESEED)
+        out.attrs["reseeded_from"] = f"seed {seed}: {first}"
+        return out
+
+    def _run(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
         cfg = self.configs[int(round(point["config"]))]
         base = {k: float(v) for k, v in self.point.items()}
         for k, d in cfg["delta"].items():
@@ -156,7 +177,8 @@ def build_library(setup: CalibrationSetup, point: Mapping[str, float],
                   results: str | Path, *, configs: Sequence[Mapping[str, Any]] | None = None,
                   masses: Sequence[float] = LIBRARY_MASSES, executor: Any = None,
                   backend: str = "numba", progress: bool = True, seed: int = 0,
-                  tests: Sequence[str] = ("drop", "funnel")) -> xr.Dataset:
+                  tests: Sequence[str] = ("drop", "funnel"),
+                  retry_failed: bool = True) -> xr.Dataset:
     """Run the library's configurations on the drop rig and the funnel.
 
     Parameters
@@ -171,6 +193,9 @@ def build_library(setup: CalibrationSetup, point: Mapping[str, float],
         Default :func:`library_configs`.
     masses : sequence of float
         Funnel loads [kg].
+    retry_failed : bool
+        Evaluate again the runs a previous build recorded as failed (a library with a
+        missing signature value cannot diagnose at that condition).
 
     Returns
     -------
@@ -190,6 +215,7 @@ def build_library(setup: CalibrationSetup, point: Mapping[str, float],
             continue
         camps[test] = doe.run_campaign(design, LibraryRun(setup, dict(point), cfgs, test, backend),
                                        folder / test, executor=executor, progress=progress,
+                                       retry_failed=retry_failed,
                                        seed=seed + (0 if test == "drop" else 100000),
                                        attrs={**attrs, "library_test": test})
     return summarise_library(camps.get("drop"), camps.get("funnel"), cfgs, point, setup)
@@ -253,6 +279,20 @@ def _rows(drop: xr.Dataset | None, funnel: xr.Dataset | None):
                          "t50_s": _t_fraction(t - t[0], m, 0.5) if ok else math.nan,
                          "heap_radius": float(r["heap_radius"]) if st == "ok" else math.nan,
                          "status": st, "seed": int(r["seed"]), "hist": None})
+        # the mean kernel mass of each configuration: its loads over their kernel counts
+        # (the count is the load over the template's mass, rounded: within 0.2%)
+        per: dict[int, list[float]] = {}
+        seeds: dict[int, int] = {}
+        for i in range(funnel.sizes["run"]):
+            r = funnel.isel(run=i)
+            n = float(r["n_kernels"]) if "n_kernels" in r else math.nan
+            if math.isfinite(n) and n > 0:
+                per.setdefault(int(r["config"]), []).append(float(r["mass_kg"]) / n)
+                seeds.setdefault(int(r["config"]), int(r["seed"]))
+        for c, v in per.items():
+            rows.append({"config": c, "test": "sample", "condition": "all",
+                         "mass_kg": math.nan, "kernel_mass": float(np.mean(v)),
+                         "status": "ok", "seed": seeds[c], "hist": None})
     return rows
 
 
@@ -307,7 +347,8 @@ def summarise_library(drop: xr.Dataset | None, funnel: xr.Dataset | None,
         attrs={"configs": json.dumps(list(configs)), "point": json.dumps(dict(point)),
                "effects": json.dumps({e.name: {"parameter": e.parameter, "unit": e.unit,
                                                "reference": e.reference,
-                                               "bounds": list(e.bounds)}
+                                               "bounds": list(e.bounds),
+                                               "tests": list(e.tests)}
                                       for e in EFFECTS.values()}),
                "base_steps": json.dumps(BASE_STEPS)})
     if setup is not None:
@@ -317,6 +358,36 @@ def summarise_library(drop: xr.Dataset | None, funnel: xr.Dataset | None,
         for q, (u, ln) in qs.items():
             ds.attrs[f"unit_{q}"] = u
     return ds
+
+
+def merge_libraries(base: xr.Dataset, extra: xr.Dataset) -> xr.Dataset:
+    """``base`` with the configurations of ``extra`` added; a configuration of the same name
+    is replaced by ``extra``'s (e.g. an effect rerun at a larger reference strength). Both
+    must come from the same calibrated point and observables."""
+    if json.loads(base.attrs["point"]) != json.loads(extra.attrs["point"]):
+        raise ValueError("merge_libraries: the libraries were built at different calibrated "
+                         "points.")
+    missing = [k for k in extra["key"].values if k not in set(base["key"].values)]
+    if missing:
+        raise ValueError(f"merge_libraries: the extra library has observables {missing} that "
+                         f"the base one has not.")
+    new = set(extra["config"].values.tolist())
+    keep = [c for c in base["config"].values.tolist() if c not in new]
+    a = base.sel(config=keep)
+    b = extra.reindex(key=base["key"])
+    for c in ("test", "condition", "quantity", "mass_kg"):
+        b = b.assign_coords({c: base[c]})
+    nb = max(a.sizes["bin"], b.sizes["bin"])
+    a = a.reindex(bin=np.arange(1, nb + 1))
+    b = b.reindex(bin=np.arange(1, nb + 1))
+    out = xr.concat([a, b], dim="config", data_vars="minimal", coords="minimal",
+                    compat="override", combine_attrs="override")
+    cfg_a = [c for c in json.loads(base.attrs["configs"]) if c["name"] not in new]
+    out.attrs["configs"] = json.dumps(cfg_a + json.loads(extra.attrs["configs"]))
+    eff = json.loads(base.attrs["effects"])
+    eff.update(json.loads(extra.attrs["effects"]))
+    out.attrs["effects"] = json.dumps(eff)
+    return out
 
 
 def load_library(path: str | Path | None = None) -> xr.Dataset:
