@@ -4,8 +4,9 @@ For every twin of the effect library (each registered effect hidden alone, the
 pair, and none) and every strength scale, the diagnosis runs blind on
 ``--seeds`` noise draws at the paper's scatter. A hit: the hidden effect is
 ranked first and supported (for the pair: its larger effect; for no effect:
-nothing supported). Also printed: how often the held-out chi-square after
-adding the top effect is within its 99% bound ("closed").
+nothing supported). Also printed: how often the leave-one-load-out chi-square
+of the base model plus the top effect (``Diagnosis.crossval``) is within its
+99% bound ("closed"; for no effect: of the base model plus the best-ranked one).
 
 Strength scale 1 is the DEM twin run itself (the effect at its reference
 strength, seeds the library never used). Other scales are semi-synthetic:
@@ -58,9 +59,11 @@ def main() -> None:
                 d = diagnose(twin_observations(lib, name, seed=1000 + s, strength_scale=sc),
                              model)
                 h += d.top == expect
-                z = d.holdout["z_after"].to_numpy() if len(d.holdout) else np.zeros(0)
+                # closed: the leave-one-load-out chi-square of the model with the top
+                # effect is within its 99% bound (judged on >= 2 known predictions)
+                z = d.crossval["z_after"].to_numpy(float)
                 z = z[np.isfinite(z)]
-                c += float(np.sum(z**2)) < stats.chi2.ppf(0.99, max(z.size, 1))
+                c += z.size >= 2 and float(np.sum(z**2)) < stats.chi2.ppf(0.99, z.size)
                 if sc == 1.0:
                     confusion.setdefault(hidden, {}).setdefault(str(d.top), 0)
                     confusion[hidden][str(d.top)] += 1
