@@ -79,8 +79,26 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _validate(args: argparse.Namespace) -> int:
+def _saved_parameters(folder: Path, required_by: str | None = None) -> dict[str, float]:
+    """The calibrated parameters a ``graincal calibrate`` saved in ``folder``: restitution.nc
+    has a "factor" per contact, friction.nc its "parameter" dimension. A missing file is
+    an error naming ``required_by`` when given, else it is skipped."""
     import xarray as xr
+
+    found: dict[str, float] = {}
+    for name, key in (("restitution", "factor"), ("friction", "parameter")):
+        f = folder / f"{name}.nc"
+        if not f.exists():
+            if required_by:
+                raise ValueError(f"{required_by}: {f} is missing; run graincal calibrate "
+                                 f"with the same --results first.")
+            continue
+        with xr.open_dataset(f) as ds:
+            found.update({str(k): float(v) for k, v in zip(ds[key].values, ds["value"].values)})
+    return found
+
+
+def _validate(args: argparse.Namespace) -> int:
 
     from . import experiments
     from .protocol import validate
@@ -91,17 +109,8 @@ def _validate(args: argparse.Namespace) -> int:
     mf = experiments.load_funnel_experiment(args.funnel) if args.funnel else None
     for setup in _setup(args):
         sample = int(setup.name.rsplit("-", 1)[-1])
-        params = dict(setup.fixed)
-        # the parameter names: restitution.nc has a "factor" per contact, friction.nc
-        # its "parameter" dimension
-        for name, key in (("restitution", "factor"), ("friction", "parameter")):
-            f = Path(args.results) / setup.name / f"{name}.nc"
-            if not f.exists():
-                raise ValueError(f"graincal validate: {f} is missing; run graincal calibrate "
-                                 f"with the same --results first.")
-            with xr.open_dataset(f) as ds:
-                params.update({str(k): float(v) for k, v in
-                               zip(ds[key].values, ds["value"].values)})
+        params = {**setup.fixed, **_saved_parameters(Path(args.results) / setup.name,
+                                                     "graincal validate")}
         table = validate(setup, params, args.results, measured_drop=md, measured_funnel=mf,
                          sample=sample, executor=_executor(args.executor),
                          backend=args.backend, progress=not args.no_progress)
@@ -166,16 +175,10 @@ def _point_note(lib, folder: Path) -> str:
     by more than half the library's Jacobian step (the linear model's reach)."""
     import json
 
-    import xarray as xr
 
     point = json.loads(lib.attrs["point"])
     steps = json.loads(lib.attrs["base_steps"])
-    found = {}
-    for name, key in (("restitution", "factor"), ("friction", "parameter")):
-        f = folder / f"{name}.nc"
-        if f.exists():
-            with xr.open_dataset(f) as ds:
-                found.update({str(k): float(v) for k, v in zip(ds[key].values, ds["value"].values)})
+    found = _saved_parameters(folder)
     far = {k: (v, point[k]) for k, v in found.items()
            if k in point and abs(v - point[k]) > abs(steps.get(k, 0.1)) / 2}
     if not found:

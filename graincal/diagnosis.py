@@ -65,7 +65,7 @@ import xarray as xr
 from scipy import stats
 from scipy.optimize import lsq_linear
 
-from .twin import QUANTITIES
+from .twin import QUANTITIES, _bin_std
 
 __all__ = ["SignatureModel", "Diagnosis", "diagnose", "load_observations",
            "maize_observations", "simulation_scatter", "BASE_BOUNDS", "SUPPORT_DBIC",
@@ -766,19 +766,11 @@ def _histograms(obs: pd.DataFrame, model: SignatureModel) -> pd.DataFrame:
         if table.shape[1] < 2:
             continue
         chi2, pv, dof, _ = stats.chi2_contingency(table)
-        bins = np.arange(1, o.size + 1)
         rows.append({"observable": f"drop|{r.condition}|bin histogram", "chi2": float(chi2),
                      "dof": int(dof), "p": float(pv), "significant": pv < ALPHA,
-                     "observed_std": float(_wstd(bins, o)),
-                     "model_std": float(_wstd(bins[:s.size], s))})
+                     "observed_std": _bin_std(o), "model_std": _bin_std(s)})
     return pd.DataFrame(rows, columns=["observable", "chi2", "dof", "p", "significant",
                                        "observed_std", "model_std"])
-
-
-def _wstd(b: np.ndarray, c: np.ndarray) -> float:
-    n = c.sum()
-    m = (b * c).sum() / n
-    return math.sqrt(((b - m) ** 2 * c).sum() / max(n - 1, 1))
 
 
 def _pool(table: np.ndarray) -> np.ndarray:
