@@ -175,7 +175,6 @@ def _point_note(lib, folder: Path) -> str:
     by more than half the library's Jacobian step (the linear model's reach)."""
     import json
 
-
     point = json.loads(lib.attrs["point"])
     steps = json.loads(lib.attrs["base_steps"])
     found = _saved_parameters(folder)
