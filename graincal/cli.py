@@ -192,11 +192,10 @@ def _point_note(lib, folder: Path) -> str:
 
 
 def _twin(args: argparse.Namespace) -> int:
-    import xarray as xr
 
     from .diagnosis import save_observations
     from .effects import EFFECTS
-    from .twin import build_library, load_library, twin_observations
+    from .twin import build_library, load_library, merge_libraries, twin_observations
 
     effects: dict[str, float] = {}
     for spec in args.effect:
@@ -220,9 +219,7 @@ def _twin(args: argparse.Namespace) -> int:
         one = build_library(setup, point, Path(args.results) / "twin_runs", configs=[cfg],
                             executor=_executor(args.executor), seed=args.seed + 500000,
                             progress=not args.no_progress)
-        lib = xr.concat([lib, one.reindex(key=lib["key"])], dim="config",
-                        data_vars="minimal", coords="minimal", compat="override",
-                        combine_attrs="override")
+        lib = merge_libraries(lib, one)
         config = "twin:custom"
     else:
         if not effects:

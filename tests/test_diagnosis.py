@@ -293,3 +293,35 @@ def test_shipped_library_reproduces_on_this_engine(library):
     assert moved <= 2
     assert float(out["avg_bin"]) == pytest.approx(float(library["value"].sel(
         config="base#0", key=key)), abs=2 / 150 + 1e-12)
+
+
+def test_cli_twin_simulate_merges_the_new_run_into_the_library(analytic, tmp_path,
+                                                                monkeypatch):
+    """``graincal twin --simulate`` runs one new configuration on the engine (replaced here
+    by the analytic stand-in's own twin, renamed) and draws the twin from it."""
+    import json
+
+    import graincal.twin as twin
+    from graincal.cli import main
+
+    calls = {}
+
+    def fake_build(setup, point, results, *, configs, **kw):
+        calls["configs"] = configs
+        one = analytic.sel(config=["twin:outlet_diameter"]).assign_coords(
+            config=["twin:custom"], role=("config", ["twin"]))
+        one.attrs["configs"] = json.dumps(list(configs))
+        return one
+
+    monkeypatch.setattr(twin, "build_library", fake_build)
+    lib = tmp_path / "analytic.nc"
+    a = analytic.copy()
+    a.attrs["preset"] = "quick"
+    a.to_netcdf(lib)
+    out = tmp_path / "sim.csv"
+    assert main(["twin", "--effect", "outlet_diameter=0.002", "--simulate", "--library",
+                 str(lib), "--out", str(out), "--results", str(tmp_path)]) == 0
+    assert calls["configs"][0]["effects"] == {"outlet_diameter": 0.002}
+    obs = load_observations(out)
+    ref = twin_observations(analytic, "twin:outlet_diameter", seed=0)
+    assert np.allclose(obs["mean"], ref["mean"])
