@@ -642,8 +642,7 @@ def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | 
                      "bic": f.bic, "dbic": dbic,
                      "bayes_factor": math.exp(min(dbic / 2, 700)),
                      "lr_p": float(stats.chi2.sf(lr, 1)), "n_used": int(f.used.sum()),
-                     **{f"d_{k}": v for k, v in
-                                                             f.dtheta.items()}})
+                     **{f"d_{k}": v for k, v in f.dtheta.items()}})
     ranking = pd.DataFrame(rows).sort_values("dbic", ascending=False).reset_index(drop=True)
     ranking.insert(0, "rank", np.arange(1, len(ranking) + 1))
     ranking["supported"] = ranking["dbic"] > SUPPORT_DBIC
