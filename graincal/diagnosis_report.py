@@ -11,29 +11,20 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .diagnosis import ALPHA, DISTINCT_DBIC, SUPPORT_DBIC, Diagnosis
+from .report import _md_table, _mpl, _save
 
 __all__ = ["write_diagnosis_report", "plot_residual_map", "plot_signatures", "plot_holdout"]
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_residual_map(diag: Diagnosis, path: Path) -> Path:
     """z of every observable (quantity x condition) at the calibrated point."""
-    plt = _plt()
+    plt = _mpl()
     r = diag.residuals
     conds = list(dict.fromkeys(r["test"] + " " + r["condition"]))
     qs = list(dict.fromkeys(r["quantity"]))
@@ -55,15 +46,12 @@ def plot_residual_map(diag: Diagnosis, path: Path) -> Path:
     ax.set_yticks(range(len(qs)), qs)
     fig.colorbar(im, ax=ax, label="z = (observed - model) / sigma")
     ax.set_title(f"Residuals at the calibrated point (* Holm p < {ALPHA:g})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_signatures(diag: Diagnosis, path: Path, n_effects: int = 3) -> Path:
     """The residual left by the recalibrated base model and each top effect's fitted share."""
-    plt = _plt()
+    plt = _mpl()
     obs = diag.observations[~diag.residuals["held_out"].to_numpy()].reset_index(drop=True)
     labels = [f"{r.condition} {r.quantity}" for r in obs.itertuples()]
     base = diag.base_fit
@@ -83,17 +71,14 @@ def plot_signatures(diag: Diagnosis, path: Path, n_effects: int = 3) -> Path:
     ax.set_ylabel("standardised (z)")
     ax.set_title("Residual pattern against the effects' fitted signatures")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_holdout(diag: Diagnosis, path: Path) -> Path | None:
     """|z| of the held-out observables before and after the top effect is added."""
     if not len(diag.holdout):
         return None
-    plt = _plt()
+    plt = _mpl()
     h = diag.holdout
     x = np.arange(len(h))
     fig, ax = plt.subplots(figsize=(max(5, 0.9 * len(h) + 2), 3.5))
@@ -103,25 +88,11 @@ def plot_holdout(diag: Diagnosis, path: Path) -> Path | None:
     ax.set_xticks(x, h["observable"], rotation=30, ha="right", fontsize=7)
     ax.set_ylabel("|z| on held-out conditions")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
-def _md(df: pd.DataFrame, floatfmt: str = ".3g") -> str:
-    def fmt(v):
-        if isinstance(v, (bool, np.bool_)):
-            return "yes" if v else ""
-        if isinstance(v, (float, np.floating)):
-            return "" if math.isnan(v) else format(float(v), floatfmt)
-        return str(v).replace("|", "\\|")
-
-    cols = list(df.columns)
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for row in df.itertuples(index=False):
-        lines.append("| " + " | ".join(fmt(v) for v in row) + " |")
-    return "\n".join(lines)
+def _md(df: pd.DataFrame) -> str:
+    return _md_table(df, floatfmt=".3g", flags=("yes", ""))
 
 
 def write_diagnosis_report(diag: Diagnosis, folder: str | Path, name: str = "diagnosis",

@@ -63,10 +63,7 @@ def plot_restitution(sweeps: dict[str, xr.Dataset], restitution: xr.Dataset, pat
         ax.set_ylabel("average bin number [-]")
         ax.set_title(f"{title} {contact}" + (f" ({left} runs left out)" if left else ""))
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_contours(surfaces: dict, friction: xr.Dataset, path: Path, title: str = "") -> Path:
@@ -110,25 +107,36 @@ def plot_contours(surfaces: dict, friction: xr.Dataset, path: Path, title: str =
         ax.set_ylabel(f"{f2.symbol or f2.name} [-]")
         ax.set_title(f"{title} {label} [{unit}]: target {target:.3g} (red), "
                      f"other target dashed", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
-def _md_table(df: pd.DataFrame, digits: int = 3) -> str:
-    df = df.copy()
+def _md_table(df: pd.DataFrame, digits: int = 3, *, floatfmt: str | None = None,
+              flags: tuple[str, str] | None = None) -> str:
+    """A Markdown table: floats as ``floatfmt`` (default fixed ``digits``), NaN blank;
+    booleans as ``flags`` (text if true, if false; default their str); a ``|`` in text
+    escaped so that it stays in its cell."""
+    fmt = floatfmt or f".{digits}f"
     cols = [str(c) for c in df.columns]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for _, row in df.iterrows():
         cells = []
         for v in row.values:
-            if isinstance(v, (float, np.floating)):
-                cells.append("" if not math.isfinite(v) else f"{v:.{digits}f}")
+            if isinstance(v, (bool, np.bool_)) and flags is not None:
+                cells.append(flags[0] if v else flags[1])
+            elif isinstance(v, (float, np.floating)):
+                cells.append("" if not math.isfinite(v) else format(float(v), fmt))
             else:
-                cells.append(str(v))
+                cells.append(str(v).replace("|", "\\|"))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _save(fig, path: Path) -> Path:
+    """Lay out, write (110 dpi) and close a figure; returns ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _mpl().close(fig)
+    return path
 
 
 def _section(name: str, folder: Path, out: Path, sweeps: dict, rest: xr.Dataset,
