@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from dem.scene import ParticleTemplate, Scene
 
-__all__ = ["TimeStepInfo", "critical_time_step", "spring_stiffness"]
+__all__ = ["TimeStepInfo", "critical_time_step", "run_time_step", "spring_stiffness"]
 
 
 def spring_stiffness(youngs_modulus: float, size: float) -> float:
@@ -127,3 +127,24 @@ def critical_time_step(scene: Scene) -> TimeStepInfo:
                      scene.law_value(a.material, w.material, "tangential",
                                      "tangential_stiffness_ratio"), _rocks(a))
     return TimeStepInfo(best[0], best[1])
+
+
+def run_time_step(scene: Scene, spec) -> tuple[float, TimeStepInfo]:
+    """The step [s] a backend runs ``scene`` with under ``spec`` (a :class:`dem.RunSpec`).
+
+    ``spec.time_step`` if given (refused above ``spec.safe_fraction`` of the critical
+    step), else that fraction of the critical step; returned with the critical step.
+    """
+    info = critical_time_step(scene)
+    safe = info.safe(spec.safe_fraction)
+    if spec.time_step is None:
+        return safe, info
+    dt = float(spec.time_step)
+    if dt > safe * (1 + 1e-9):
+        raise ValueError(
+            f"The 'time_step' parameter of RunSpec must be at most {safe:.4g} s "
+            f"({spec.safe_fraction:g} of the critical step {info.critical:.4g} s, set by the "
+            f"{info.limiting}). Got {dt!r} instead. Use time_step={safe:.3g} or smaller, or "
+            f"soften the stiffness (Scene softening_factor)."
+        )
+    return dt, info

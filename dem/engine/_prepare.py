@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem.scene import RunSpec, Scene
-from dem.timestep import _reduced, critical_time_step, spring_stiffness
+from dem.timestep import _reduced, run_time_step, spring_stiffness
 
 N_PLACEMENT_TRIES = 16
 
@@ -80,21 +80,9 @@ PARALLEL_MIN_PARTICLES = 400
 def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared:
     """Validate the step against the critical one and lay the scene out in arrays."""
     out = Prepared()
-    info = critical_time_step(scene)
+    dt, info = run_time_step(scene, spec)
     out.critical_time_step = info.critical
     out.limiting_contact = info.limiting
-    safe = info.safe(spec.safe_fraction)
-    if spec.time_step is None:
-        dt = safe
-    else:
-        dt = float(spec.time_step)
-        if dt > safe * (1 + 1e-9):
-            raise ValueError(
-                f"The 'time_step' parameter of RunSpec must be at most {safe:.4g} s "
-                f"({spec.safe_fraction:g} of the critical step {info.critical:.4g} s, set by the "
-                f"{info.limiting}). Got {dt!r} instead. Use time_step={safe:.3g} or smaller, or "
-                f"soften the stiffness (Scene softening_factor)."
-            )
     out.dt = dt
     out.nsteps = max(1, int(math.ceil(spec.duration / dt - 1e-9)))
     out.record_every = max(1, int(round(scene.output.every / dt)))
