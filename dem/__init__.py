@@ -1,16 +1,18 @@
-"""DEM backends, the backend-neutral scene (spheres and convex polyhedra) and (later) the
+"""DEM backends, the backend-neutral scene (spheres, convex polyhedra, sphere clumps) and the
 virtual test rigs.
 
 Build a :class:`Scene` (materials, particles or inlets, triangle-mesh walls,
 one :class:`Interaction` per material pair), say how to run it with a
 :class:`RunSpec`, and call :func:`run`; the result is an xarray Dataset with
 dimensions ``time`` and ``particle`` (see :mod:`dem.output`). Backends come
-from a registry (``"numba"`` built in; others through the entry-point group
-``graincal.backends``); contact laws from :mod:`dem.laws`.
+from a registry (``"numba"`` built in, ``"lammps"`` with the lammps extra, ``"lammps:4"``
+on 4 MPI ranks; others through the entry-point group ``graincal.backends``); contact laws
+from :mod:`dem.laws`.
 """
 
 from dem.backends import (Backend, SimulationError, available_backends, get_backend,
                           register_backend, run)
+from dem.clump import SphereClump, fit_clump
 from dem.laws import (ContactLaw, ContactLaws, LawParameter, available_laws, get_law,
                       register_law)
 from dem.output import SCHEMA_VERSION, load_run, save_run
@@ -28,7 +30,7 @@ __all__ = [
     "Material", "Output", "Particles", "ParticleTemplate", "Polyhedron", "RunSpec", "Scene",
     "Sphere",
     "Translation", "Wall", "TimeStepInfo", "critical_time_step", "box_walls", "plane_wall",
-    "write_vtk",
+    "write_vtk", "SphereClump", "fit_clump",
 ]
 
 
@@ -37,6 +39,15 @@ def _register_builtin() -> None:
 
     if "numba" not in available_backends():
         register_backend("numba", NumbaBackend)
+    if "lammps" not in available_backends():
+        # imported on first use: the module is light, LAMMPS itself is found at run time
+        register_backend("lammps", _lammps_factory)
+
+
+def _lammps_factory(option: str | None = None):
+    from dem.lammps import LammpsBackend
+
+    return LammpsBackend() if option is None else LammpsBackend.from_option(option)
 
 
 _register_builtin()

@@ -95,8 +95,26 @@ def available_backends() -> list[str]:
 
 
 def get_backend(name: str) -> Backend:
-    """The backend registered as ``name``; an unknown name lists the available ones."""
+    """The backend registered as ``name``; an unknown name lists the available ones.
+
+    ``"name:option"`` passes ``option`` to the backend's factory (``"lammps:4"``: four MPI
+    ranks); a factory that takes no option refuses one.
+    """
     _load_entry_points()
+    if not isinstance(name, str):
+        raise ValueError(f"The 'name' parameter of get_backend must be a string. Got "
+                         f"{name!r} instead.")
+    base, sep, option = name.partition(":")
+    if sep:
+        if base not in _FACTORIES:
+            return get_backend(base)    # raises, listing the backends
+        if name not in _INSTANCES:
+            try:
+                _INSTANCES[name] = _instantiate(_FACTORIES[base](option))
+            except TypeError:
+                raise ValueError(f"The backend {base!r} takes no option; got {name!r}.") \
+                    from None
+        return _INSTANCES[name]
     if name not in _FACTORIES:
         raise ValueError(
             f"No DEM backend is named {name!r}. Available backends: {available_backends()}. "
