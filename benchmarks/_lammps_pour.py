@@ -47,12 +47,9 @@ Run this file to time the demo scene with 1 and 2 ranks::
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import math
 import os
 import re
-import shutil
-import subprocess
 import sys
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -62,7 +59,10 @@ from typing import Any
 
 import numpy as np
 
-INSTALL_HINT = "install the bench extra: pip install -e '.[bench]'"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from dem.lammps._launch import (LammpsRunError, LammpsUnavailableError,  # noqa: E402,F401
+                                find_launcher, lammps_available, run_lammps)
+
 
 _REQUIRED_KEYS = (
     "positions",
@@ -87,154 +87,9 @@ _VERSION_RE = re.compile(r"^LAMMPS \((?P<version>[^)]*)\)", re.MULTILINE)
 _RESULT_RE = re.compile(r"^GRAINCAL_RESULT (?P<body>.*)$", re.MULTILINE)
 
 
-class LammpsUnavailableError(RuntimeError):
-    """LAMMPS or its MPI launcher cannot be found or started."""
-
-
-class LammpsRunError(RuntimeError):
-    """A LAMMPS run failed; the message carries the ERROR lines of its log."""
-
-
-@dataclass(frozen=True)
-class _Launcher:
-    """How to start LAMMPS under MPI in this environment."""
-
-    mpiexec: Path
-    lmp: Path
-    mpi_flags: tuple[str, ...]
-    env: Mapping[str, str]
-
-    def command(self, ranks: int, *lmp_args: str) -> list[str]:
-        """Return the argv that runs ``lmp`` with ``ranks`` MPI ranks."""
-        return [str(self.mpiexec), *self.mpi_flags, "-n", str(ranks), str(self.lmp), *lmp_args]
-
-
-# --------------------------------------------------------------------------------------------
-# Finding LAMMPS and MPI
-# --------------------------------------------------------------------------------------------
-
-
-def _find_lmp() -> Path:
-    """Locate the ``lmp`` executable shipped inside the PyPI ``lammps`` package.
-
-    The package is located without importing it: importing ``lammps`` loads
-    ``liblammps.so``, which needs ``libmpi`` on the library path.
-    """
-    spec = importlib.util.find_spec("lammps")
-    if spec is None or not spec.submodule_search_locations:
-        raise LammpsUnavailableError(
-            f"the Python package 'lammps' is not installed; {INSTALL_HINT}"
-        )
-    for location in spec.submodule_search_locations:
-        candidate = Path(location) / "lmp"
-        if candidate.is_file() and os.access(candidate, os.X_OK):
-            return candidate
-    found = shutil.which("lmp")
-    if found is not None and not _is_python_script(Path(found)):
-        return Path(found)
-    raise LammpsUnavailableError(
-        f"the 'lammps' package has no 'lmp' executable next to its __init__.py; {INSTALL_HINT}"
-    )
-
-
-def _is_python_script(path: Path) -> bool:
-    """Whether ``path`` is a Python console-script wrapper rather than a binary."""
-    try:
-        with path.open("rb") as handle:
-            head = handle.read(64)
-    except OSError:
-        return False
-    return head.startswith(b"#!") and b"python" in head
-
-
-def _find_mpiexec() -> Path:
-    """Locate ``mpiexec``: first in this environment's ``bin/``, then on ``PATH``."""
-    local = Path(sys.prefix) / "bin" / "mpiexec"
-    if local.is_file() and os.access(local, os.X_OK):
-        return local
-    found = shutil.which("mpiexec")
-    if found is None:
-        raise LammpsUnavailableError(
-            f"mpiexec not found in {local.parent} or on PATH; {INSTALL_HINT} "
-            "(the 'mpi' extra of lammps installs MPICH with its mpiexec)"
-        )
-    return Path(found)
-
-
-def _mpi_flags(mpiexec: Path, env: Mapping[str, str]) -> tuple[str, ...]:
-    """Flags that let ``mpiexec`` start as root and oversubscribe, by MPI flavour.
-
-    Open MPI refuses to run as root and to place more ranks than cores without explicit
-    flags; MPICH (Hydra) needs neither and would reject Open MPI's flags.
-    """
-    try:
-        probe = subprocess.run(
-            [str(mpiexec), "--version"],
-            capture_output=True,
-            text=True,
-            env=dict(env),
-            timeout=60,
-            check=False,
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise LammpsUnavailableError(f"cannot run {mpiexec} --version: {exc}") from exc
-    if "open mpi" in (probe.stdout + probe.stderr).lower():
-        return ("--oversubscribe", "--allow-run-as-root", "--bind-to", "none")
-    return ()
-
-
-def _launcher_env() -> dict[str, str]:
-    """Environment for the LAMMPS subprocess: MPI library path and one OpenMP thread."""
-    env = dict(os.environ)
-    lib = str(Path(sys.prefix) / "lib")
-    previous = env.get("LD_LIBRARY_PATH", "")
-    env["LD_LIBRARY_PATH"] = lib if not previous else f"{lib}{os.pathsep}{previous}"
-    env["OMP_NUM_THREADS"] = "1"
-    env["OMPI_ALLOW_RUN_AS_ROOT"] = "1"
-    env["OMPI_ALLOW_RUN_AS_ROOT_CONFIRM"] = "1"
-    return env
-
-
-def _find_launcher() -> _Launcher:
-    """Find ``lmp`` and ``mpiexec`` and check that ``lmp`` starts.
-
-    Raises
-    ------
-    LammpsUnavailableError
-        If either is missing or ``lmp -h`` fails (e.g. ``libmpi`` cannot be loaded).
-    """
-    lmp = _find_lmp()
-    env = _launcher_env()
-    mpiexec = _find_mpiexec()
-    try:
-        probe = subprocess.run(
-            [str(lmp), "-h"], capture_output=True, text=True, env=env, timeout=120, check=False
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise LammpsUnavailableError(f"cannot start {lmp}: {exc}") from exc
-    if probe.returncode != 0:
-        detail = (probe.stderr.strip() or probe.stdout.strip()).splitlines()
-        reason = detail[-1] if detail else f"exit status {probe.returncode}"
-        raise LammpsUnavailableError(f"{lmp} -h failed ({reason}); {INSTALL_HINT}")
-    if "GRANULAR" not in probe.stdout:
-        raise LammpsUnavailableError(f"{lmp} was built without the GRANULAR package")
-    return _Launcher(mpiexec=mpiexec, lmp=lmp, mpi_flags=_mpi_flags(mpiexec, env), env=env)
-
-
-def lammps_available() -> str | None:
-    """Say whether LAMMPS can be run here.
-
-    Returns
-    -------
-    str or None
-        None if ``lmp`` and ``mpiexec`` were found and ``lmp`` starts; otherwise a one-line
-        reason that says what to do.
-    """
-    try:
-        _find_launcher()
-    except LammpsUnavailableError as exc:
-        return str(exc)
-    return None
+# Finding LAMMPS and MPI, and running it: the backend's launcher (dem.lammps._launch), which
+# also puts the wheel's libmpi.so.12 on the subprocess's library path
+_find_launcher = find_launcher
 
 
 # --------------------------------------------------------------------------------------------
@@ -507,64 +362,10 @@ print           "GRAINCAL_RESULT atoms $(atoms) mean_z $(c_mean_z:%.15g) max_spe
 # --------------------------------------------------------------------------------------------
 
 
-def _log_errors(log_text: str) -> str:
-    """The ERROR/WARNING lines of a LAMMPS log (plus the line after each ERROR)."""
-    lines = log_text.splitlines()
-    picked: list[str] = []
-    for i, line in enumerate(lines):
-        if line.startswith("ERROR"):
-            picked.append(line)
-            if i + 1 < len(lines) and lines[i + 1].startswith("Last command"):
-                picked.append(lines[i + 1])
-    return "\n".join(picked)
-
-
-def _run(
-    launcher: _Launcher,
-    ranks: int,
-    workdir: Path,
-    input_name: str,
-    log_name: str,
-    timeout_s: float | None,
-) -> str:
-    """Run ``lmp -in input_name`` in ``workdir`` with ``ranks`` ranks; return the log text.
-
-    Raises
-    ------
-    LammpsRunError
-        If LAMMPS exits non-zero, times out, or writes no log.
-    """
-    command = launcher.command(
-        ranks, "-in", input_name, "-log", log_name, "-screen", "none", "-nocite"
-    )
-    log_path = workdir / log_name
-    log_path.unlink(missing_ok=True)
-    try:
-        proc = subprocess.run(
-            command,
-            cwd=workdir,
-            env=dict(launcher.env),
-            capture_output=True,
-            text=True,
-            timeout=timeout_s,
-            check=False,
-        )
-    except subprocess.TimeoutExpired as exc:
-        raise LammpsRunError(
-            f"LAMMPS did not finish within {timeout_s} s: {' '.join(command)} (in {workdir})"
-        ) from exc
-    log_text = log_path.read_text(errors="replace") if log_path.exists() else ""
-    errors = _log_errors(log_text)
-    if proc.returncode != 0 or errors:
-        tail = "\n".join((proc.stderr + proc.stdout).strip().splitlines()[-10:])
-        raise LammpsRunError(
-            f"LAMMPS failed (exit status {proc.returncode}) running {' '.join(command)}"
-            f" in {workdir}\n"
-            f"{errors or 'no ERROR line in ' + str(log_path)}\n{tail}".rstrip()
-        )
-    if not log_text:
-        raise LammpsRunError(f"LAMMPS wrote no log {log_path}; command: {' '.join(command)}")
-    return log_text
+def _run(launcher, ranks: int, workdir: Path, input_name: str, log_name: str,
+         timeout_s: float | None) -> str:
+    """Run ``lmp -in input_name`` in ``workdir`` on ``ranks`` ranks; return the log text."""
+    return run_lammps(launcher, ranks, workdir, input_name, log_name, timeout_s)
 
 
 def _parse_result(log_text: str, log_path: Path) -> dict[str, float]:
