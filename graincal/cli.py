@@ -9,7 +9,8 @@ experiments; ``graincal report`` rewrites the report from a results folder;
 ``graincal published`` reruns the paper's statistics from its own tables;
 ``graincal diagnose`` diagnoses the gap between the calibrated model and
 observations; ``graincal twin`` makes synthetic observations with hidden
-effects to test it on.
+effects to test it on; ``graincal rig`` runs one drop or funnel test on any backend
+(``--backend lammps`` runs it in LAMMPS with sphere-clump kernels).
 """
 
 from __future__ import annotations
@@ -242,6 +243,59 @@ def _twin(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_point(items: list[str] | None) -> dict[str, float]:
+    """``NAME=VALUE`` pairs of contact parameters (names or the paper's aliases)."""
+    out: dict[str, float] = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"The '--set' option takes NAME=VALUE pairs (e.g. CB=0.73 "
+                             f"ppd=0.25). Got {item!r} instead.") from None
+    return out
+
+
+def _rig(args: argparse.Namespace) -> int:
+    """One drop or funnel test at the setup's fixed parameters (or --set ones)."""
+    from .protocol import DropTest, FunnelTest
+
+    (setup,) = _setup(args)
+    point = _parse_point(args.set)
+    unknown = sorted(set(point) - set(setup.fixed))
+    if unknown:
+        raise ValueError(f"The '--set' option names unknown parameters {unknown}; the setup's "
+                         f"contact parameters are {sorted(setup.fixed)}.")
+    t0 = time.perf_counter()
+    if args.test == "drop":
+        out = DropTest(setup, args.plate, args.backend, args.count)(point, args.seed)
+    else:
+        out = FunnelTest(setup, args.backend, args.mass)(point, args.seed)
+    wall = time.perf_counter() - t0
+    folder = Path(args.results)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"rig_{args.test}_{args.backend.replace(':', '_')}.nc"
+    from .protocol import _save
+
+    _save(out, path)
+    print(f"graincal rig {args.test}: sample {args.samples[0]}, preset {setup.preset.name}, "
+          f"backend {args.backend}, {wall:.1f} s wall")
+    if args.test == "drop":
+        counts = " ".join(str(int(c)) for c in out["bin_count"].values)
+        print(f"  average bin number {float(out['avg_bin']):.3f} of {int(out['n_counted'])} "
+              f"kernels; bins 1-{len(out['bin_count'])}: {counts}")
+    else:
+        print(f"  status {out.attrs.get('status')}"
+              f"{': ' + out.attrs['status_reason'] if out.attrs.get('status_reason') else ''}")
+        print(f"  discharge time {1e3 * float(out['discharge_s']):.0f} ms, angle of repose "
+              f"{float(out['aor_deg']):.2f} deg (sector spread {float(out['aor_deg_std']):.2f}),"
+              f" {int(out['n_kernels'])} kernels")
+    print(f"wrote {path}")
+    return 0
+
+
 def _common(p: argparse.ArgumentParser, samples_default) -> None:
     p.add_argument("--material", default="maize", help="embedded material (maize)")
     p.add_argument("--samples", type=int, nargs="+", default=samples_default,
@@ -249,7 +303,9 @@ def _common(p: argparse.ArgumentParser, samples_default) -> None:
     p.add_argument("--preset", default="quick", help="fidelity preset: quick or paper")
     p.add_argument("--density", default="particle", choices=["particle", "bulk"],
                    help="kernel density: particle (1306 kg/m^3) or Table 3's bulk density")
-    p.add_argument("--backend", default="numba", help="DEM backend (dem.available_backends())")
+    p.add_argument("--backend", default="numba",
+                   help="DEM backend (dem.available_backends()); lammps:N runs LAMMPS on N "
+                        "MPI ranks")
     p.add_argument("--executor", default="processes",
                    help="processes, threads, serial, a worker count, or dask:<address>")
     p.add_argument("--results", default="results", help="results folder")
@@ -310,17 +366,32 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--executor", default="processes", help="as for calibrate")
     t.add_argument("--no-progress", action="store_true", help="no progress bars")
     t.set_defaults(func=_twin)
+    g = sub.add_parser("rig", help="run one drop or funnel test on a backend "
+                                   "(e.g. --backend lammps)")
+    g.add_argument("test", choices=["drop", "funnel"], help="which virtual test")
+    _common(g, [2])
+    g.add_argument("--count", type=int, help="drop test: kernels released (default: the rig's)")
+    g.add_argument("--plate", default="steel", choices=["steel", "maize"],
+                   help="drop test: impact plate")
+    g.add_argument("--mass", type=float, help="funnel test: load [kg] (default: the rig's)")
+    g.add_argument("--set", nargs="+", metavar="NAME=VALUE",
+                   help="contact parameters (default: the setup's fixed values)")
+    g.add_argument("--seed", type=int, default=0, help="seed of the fill or the releases")
+    g.set_defaults(func=_rig)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``graincal`` command."""
+    from dem import SimulationError
+    from dem.lammps import LammpsRunError, LammpsUnavailableError
     from doe import CampaignError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, KeyError, CampaignError) as exc:
+    except (ValueError, KeyError, CampaignError, SimulationError, LammpsRunError,
+            LammpsUnavailableError) as exc:
         print(f"graincal {args.command}: error: {exc}", file=sys.stderr)
         return 2
 
