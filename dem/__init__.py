@@ -51,3 +51,5 @@ def _lammps_factory(option: str | None = None):
 
 
 _register_builtin()
+
+from dem import lammps  # noqa: E402  (the LAMMPS backend's module; LAMMPS is found at run time)

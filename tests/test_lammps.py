@@ -358,3 +358,23 @@ def test_backend_option_sets_ranks_and_clump_size():
     be = dem.get_backend("lammps:ranks=3,clump_spheres=6")
     assert (be.ranks, be.clump_spheres) == (3, 6)
     assert dem.get_backend("lammps:3").ranks == 3
+
+
+@needs_lammps
+def test_campaign_runs_a_sweep_on_lammps_with_two_ranks_per_run(tmp_path):
+    """The campaign runner takes the backend by name, here 2 MPI ranks per run: a
+    two-point restitution sweep of 6 clump kernels ends with both runs recorded, the
+    backend in each run's attrs, and the kernels bouncing farther off the livelier plate
+    (average bin number rises with the particle-wall restitution)."""
+    import doe
+    from graincal.protocol import DropTest
+    from graincal.setup import maize_setup
+
+    setup = maize_setup(2)
+    design = doe.sweep(doe.Factor("restitution_pw", 0.2, 0.9), num=2)
+    out = doe.run_campaign(design, DropTest(setup, "steel", "lammps:2", count=6), tmp_path,
+                           executor="serial", progress=False)
+    assert list(out["status"].values) == ["ok", "ok"]
+    assert all(b == "lammps:2" for b in out["backend"].values)
+    low, high = out["avg_bin"].values
+    assert high > low

@@ -17,7 +17,7 @@ def test_quick_start_has_two_commands():
     cmds = _commands()
     assert len(cmds) == 2
     assert "graincal calibrate" in cmds[0] and "pip install" in cmds[0]
-    assert '".[test]"' in cmds[1] and "pytest" in cmds[1]
+    assert '".[test,lammps]"' in cmds[1] and "pytest" in cmds[1]
 
 
 def test_ci_runs_the_readme_commands():
@@ -66,3 +66,30 @@ def test_readme_kernel_example_drops_polyhedra_into_the_box():
     assert np.all(np.abs(x[:, :2]) < 0.03)
     assert np.all(x[:, 2] > 0.0015)  # the centroid of a lying kernel: above half its thickness
     assert drop.attrs["deep_pair_contact_steps"] == 0 and drop.attrs["deep_wall_contact_steps"] == 0
+
+
+def test_readme_lammps_example_runs_clumps_in_lammps():
+    """The README's LAMMPS run (where LAMMPS is installed): the polyhedral kernel becomes a
+    12-sphere clump of the same mass, and the kernels the inlet feeds (0.02 kg/s for 0.1 s
+    of 0.38 g kernels: 5) end in the box on 1 and on 2 ranks."""
+    import numpy as np
+    import pytest
+
+    from dem.lammps import lammps_available
+
+    if lammps_available() is not None:
+        pytest.skip(lammps_available())
+    env: dict = {}
+    exec(_python_block_after("### The LAMMPS backend"), env)
+    clump, kernel = env["clump"], env["kernel"]
+    assert len(clump) == 12 and clump.mass(1306) == kernel.mass(1306)
+    for run in (env["run"], env["run2"]):
+        assert run.attrs["backend"] == "lammps" and run.attrs["clump_spheres"] == 12
+        assert run.attrs["inserted"] == round(0.02 * 0.1 / kernel.mass(1306))
+        x = run.position[-1].values
+        assert np.all(np.isfinite(x)) and np.all(np.abs(x[:, :2]) < 0.05)
+        assert np.all(x[:, 2] > 0) and np.all(x[:, 2] < 0.02)
+    assert env["run2"].attrs["mpi_ranks"] == 2
+    import dem
+
+    assert "lammps_kept" in dem.available_backends()
