@@ -132,7 +132,7 @@ class LammpsBackend:
         self.chunk_time = float(chunk_time)
         self.workdir = workdir
         self.timeout_s = timeout_s
-        self._clumps: dict[int, SphereClump] = {}
+        self._clumps: dict[int, tuple[object, SphereClump]] = {}
 
     @classmethod
     def from_option(cls, option: str) -> "LammpsBackend":
@@ -161,9 +161,11 @@ class LammpsBackend:
     def clump_of(self, template) -> SphereClump:
         """The clump that stands for a polyhedron (fitted once per template object)."""
         key = id(template)
-        if key not in self._clumps:
-            self._clumps[key] = fit_clump(template, self.clump_spheres)
-        return self._clumps[key]
+        held = self._clumps.get(key)
+        if held is None or held[0] is not template:     # ids are reused once freed
+            held = (template, fit_clump(template, self.clump_spheres))
+            self._clumps[key] = held
+        return held[1]
 
     # ------------------------------------------------------------------ run
     def run(self, scene: Scene, spec: RunSpec) -> xr.Dataset:
