@@ -378,3 +378,23 @@ def test_campaign_runs_a_sweep_on_lammps_with_two_ranks_per_run(tmp_path):
     assert all(b == "lammps:2" for b in out["backend"].values)
     low, high = out["avg_bin"].values
     assert high > low
+
+
+def test_drop_rig_feeding_two_clump_shapes_is_refused():
+    """fix rigid/small takes one molecule template, so an inlet mixture of two kernel shapes
+    cannot be fed in LAMMPS: refused before LAMMPS starts, saying why."""
+    import itertools
+
+    from dem.rigs import DropRig, TemplateMix
+    from graincal.setup import maize_kernel
+
+    box = dem.Polyhedron(np.array(list(itertools.product((-6e-3, 6e-3), (-4e-3, 4e-3),
+                                                         (-2e-3, 2e-3)))), "maize")
+    mix = TemplateMix([maize_kernel(), box], [0.5, 0.5])
+    kernel = dem.Material("maize", 1306, 2.7e8, 0.4)
+    steel = dem.Material("steel", 7850, 2.06e11, 0.3)
+    rig = DropRig(count=4)
+    scene = rig.scene(mix, kernel, steel, dem.Interaction("maize", "maize", 0.5, 0.3, 0.3),
+                      dem.Interaction("maize", "steel", 0.5, 0.3, 0.3))
+    with pytest.raises(ValueError, match="one template"):
+        LammpsBackend().run(scene, rig.run_spec())
