@@ -36,6 +36,7 @@ import xarray as xr
 
 import dem
 import doe
+from dem.rigs import outflow_time
 
 from .effects import EFFECTS, apply_effects
 from .protocol import DropTest, FunnelTest
@@ -231,22 +232,6 @@ def _bin_std(counts: np.ndarray) -> float:
     return float(math.sqrt(((b - mean) ** 2 * c).sum() / (n - 1)))
 
 
-def _t_fraction(t: np.ndarray, m: np.ndarray, frac: float) -> float:
-    ok = np.isfinite(m)
-    t, m = t[ok], m[ok]
-    if m.size < 2 or m[0] <= 0:
-        return math.nan
-    target = (1 - frac) * m[0]
-    j = np.flatnonzero(m <= target)
-    if j.size == 0:
-        return math.nan
-    j = int(j[0])
-    if j == 0:
-        return 0.0
-    w = (m[j - 1] - target) / (m[j - 1] - m[j]) if m[j - 1] != m[j] else 1.0
-    return float(t[j - 1] + w * (t[j] - t[j - 1]))
-
-
 def _rows(drop: xr.Dataset | None, funnel: xr.Dataset | None):
     """One row per (config, test, condition) with the observables of that run."""
     rows = []
@@ -276,7 +261,7 @@ def _rows(drop: xr.Dataset | None, funnel: xr.Dataset | None):
                          "mass_kg": float(r["mass_kg"]),
                          "aor_deg": float(r["aor_deg"]) if st == "ok" else math.nan,
                          "discharge_s": float(r["discharge_s"]) if ok else math.nan,
-                         "t50_s": _t_fraction(t - t[0], m, 0.5) if ok else math.nan,
+                         "t50_s": outflow_time(t - t[0], m, 0.5) if ok else math.nan,
                          "heap_radius": float(r["heap_radius"]) if st == "ok" else math.nan,
                          "status": st, "seed": int(r["seed"]), "hist": None})
         # the mean kernel mass of each configuration: its loads over their kernel counts

@@ -199,3 +199,22 @@ def test_small_outlet_clogs_and_wide_outlet_discharges():
     assert float(outs[0.012]["discharged_fraction"]) < 0.5
     assert float(outs[0.040]["discharged_fraction"]) == pytest.approx(1.0)
     assert 0 < float(outs[0.040]["discharge_s"]) < 0.8
+
+
+def test_outflow_time_interpolates_the_crossing():
+    """On a linear outflow m = 1 - t / 2 sampled every 0.1 s, 99% has left at t = 1.98 s
+    and half at 1.0 s (linear interpolation is exact there); a load that never falls
+    enough or starts empty gives NaN, a drop within one frame is interpolated inside it,
+    and NaN frames are skipped."""
+    from dem.rigs import outflow_time
+
+    t = np.arange(0, 2.05, 0.1)
+    m = np.clip(1 - t / 2, 0, None)
+    assert outflow_time(t, m, 0.99) == pytest.approx(1.98, abs=1e-12)
+    assert outflow_time(t, m, 0.5) == pytest.approx(1.0, abs=1e-12)
+    assert math.isnan(outflow_time(t, np.r_[0.0, m[1:]], 0.5))
+    assert math.isnan(outflow_time(t, 0.9 + 0 * t, 0.5))
+    assert outflow_time(t, np.r_[1.0, 0.0, m[2:]], 0.5) == pytest.approx(0.05)
+    holed = m.copy()
+    holed[5] = np.nan
+    assert outflow_time(t, holed, 0.5) == pytest.approx(1.0, abs=1e-12)

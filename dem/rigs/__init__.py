@@ -12,6 +12,7 @@ or sizes of one material.
 
 from dem.rigs.drop import DropRig, average_bin_number
 from dem.rigs._mix import TemplateMix
-from dem.rigs.funnel import FunnelRig, loose_fill
+from dem.rigs.funnel import FunnelRig, loose_fill, outflow_time
 
-__all__ = ["DropRig", "FunnelRig", "TemplateMix", "average_bin_number", "loose_fill"]
+__all__ = ["DropRig", "FunnelRig", "TemplateMix", "average_bin_number", "loose_fill",
+           "outflow_time"]

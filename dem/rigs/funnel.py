@@ -58,7 +58,42 @@ from dem.rigs._mix import TemplateMix
 from dem.rigs._meshes import frustum, rectangle
 from dem.scene import (Interaction, Material, Output, ParticleTemplate, Particles, Scene, Translation, Wall)
 
-__all__ = ["FunnelRig", "loose_fill"]
+__all__ = ["FunnelRig", "loose_fill", "outflow_time"]
+
+
+def outflow_time(t: np.ndarray, mass: np.ndarray, fraction: float) -> float:
+    """When ``fraction`` of the first mass has left: the first time ``mass`` falls to
+    ``(1 - fraction) * mass[0]``, linearly interpolated between frames.
+
+    Parameters
+    ----------
+    t : array, shape (k,)
+        Frame times [s], increasing, from the start of the outflow.
+    mass : array, shape (k,)
+        Mass still in the funnel at each frame [kg]; NaN frames are skipped.
+    fraction : float
+        Fraction of ``mass[0]`` that must have left, in (0, 1].
+
+    Returns
+    -------
+    float
+        The time [s] on ``t``'s clock; NaN if no frame qualifies or the first mass is
+        not positive.
+    """
+    ok = np.isfinite(mass)
+    t, mass = np.asarray(t, float)[ok], np.asarray(mass, float)[ok]
+    if mass.size == 0 or mass[0] <= 0:
+        return math.nan
+    target = (1.0 - fraction) * mass[0]
+    below = np.flatnonzero(mass <= target)
+    if below.size == 0:
+        return math.nan
+    j = int(below[0])
+    if j == 0:
+        return 0.0
+    f0, f1 = mass[j - 1], mass[j]
+    w = (f0 - target) / (f0 - f1) if f0 != f1 else 1.0
+    return float(t[j - 1] + w * (t[j] - t[j - 1]))
 
 
 def _footprint(template: ParticleTemplate) -> tuple[np.ndarray, float, float]:
@@ -324,24 +359,15 @@ class FunnelRig(RigRunSpec):
         k0 = int(np.searchsorted(t, self.settle_time - 1e-12))
         m0 = float(m_funnel[k0])
         status, reason = "ok", ""
-        target = (1.0 - self.discharge_fraction) * m0
-        after = np.flatnonzero((t >= t[k0]) & (m_funnel <= target))
+        t_dis = outflow_time(t[k0:] - self.settle_time, m_funnel[k0:],
+                             self.discharge_fraction)
         if m0 <= 0:
             status, reason, t_dis = "no_discharge", "no kernel was in the funnel at t0", math.nan
-        elif after.size == 0:
+        elif math.isnan(t_dis):
             left = 1 - m_funnel[-1] / m0
             status = "no_discharge"
             reason = (f"only {100 * left:.1f}% of the kernels left the funnel in "
                       f"{self.discharge_window:g} s")
-            t_dis = math.nan
-        else:
-            j = after[0]
-            if j == k0:
-                t_dis = 0.0
-            else:
-                f0, f1 = m_funnel[j - 1], m_funnel[j]
-                w = (f0 - target) / (f0 - f1) if f0 != f1 else 1.0
-                t_dis = float(t[j - 1] + w * (t[j] - t[j - 1]) - self.settle_time)
         if k0 > 0 and "velocity" in run:
             v = run["velocity"].values[k0]
             settle = float(np.sqrt(np.nanmean(np.sum(v * v, axis=1))))
