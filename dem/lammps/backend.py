@@ -347,16 +347,16 @@ class _Plan:
 
     # ------------------------------------------------------------ files
     def _atoms_of(self, body, pos, q, vel, w):
-        """World centres, radii, densities, velocities and spins of one particle's atoms."""
+        """World centres, radii, velocities and spins of one particle's atoms."""
         from dem.polyhedron import rotation_matrix
 
         if body.kind == "sphere":
-            return (pos[None, :], np.array([body.radius]), None, vel[None, :], w[None, :])
+            return pos[None, :], np.array([body.radius]), vel[None, :], w[None, :]
         R = rotation_matrix(q)
         r = body.centers @ R.T
         x = pos + r
         v = vel + np.cross(w, r)
-        return x, body.radii, None, v, np.tile(w, (len(r), 1))
+        return x, body.radii, v, np.tile(w, (len(r), 1))
 
     def write(self, folder: Path) -> None:
         scene = self.scene
@@ -377,7 +377,7 @@ class _Plan:
             else:
                 rho = np.array([dens])
             for k in range(len(blk)):
-                x, rad, _, v, w = self._atoms_of(body, blk.positions[k], blk.orientations[k],
+                x, rad, v, w = self._atoms_of(body, blk.positions[k], blk.orientations[k],
                                                  blk.velocities[k], blk.angular_velocities[k])
                 self.init_atoms.append((pidx, atom_id + 1))
                 for j in range(len(rad)):
