@@ -72,6 +72,28 @@ def _domain(scene: Scene, rmax: float) -> tuple[np.ndarray, np.ndarray]:
     return lo - grow, hi + grow
 
 
+def scene_speeds(scene: Scene, lo, hi) -> tuple[float, float, float, float]:
+    """Speeds [m s-1] a scene can reach without a blow-up: free fall across the domain
+    ``lo``-``hi``, the fastest initial particle, the fastest inlet and the fastest wall."""
+    gmag = float(np.linalg.norm(scene.gravity))
+    vfall = math.sqrt(2 * gmag * float((np.asarray(hi) - np.asarray(lo)).max()))
+    v0 = max([float(np.linalg.norm(b.velocities, axis=1).max()) for b in scene.particles
+              if len(b)], default=0.0)
+    vin = max([inl.speed for inl in scene.inlets], default=0.0)
+    vwall = max([float(np.linalg.norm(w.motion.velocity)) for w in scene.walls
+                 if w.motion is not None], default=0.0)
+    return vfall, v0, vin, vwall
+
+
+def blow_up_speed(scene: Scene, spec: RunSpec, lo, hi) -> float:
+    """The speed [m s-1] above which a particle counts as blown up: ``spec.max_speed``, or
+    ten times the largest of the scene's speeds (twice the wall's; at least 0.1 m/s)."""
+    if spec.max_speed is not None:
+        return float(spec.max_speed)
+    vfall, v0, vin, vwall = scene_speeds(scene, lo, hi)
+    return 10 * max(vfall, v0, vin, 2 * vwall, 0.1)
+
+
 #: below this many particles a run is serial unless threads are asked for: the
 #: per-step cost of launching threads exceeds the work
 PARALLEL_MIN_PARTICLES = 400
@@ -246,13 +268,7 @@ def prepare(scene: Scene, spec: RunSpec, threads_available: int = 1) -> Prepared
         span = min(wall_t1[w_i], spec.duration) - wall_t0[w_i]
         travel = max(travel, float(np.linalg.norm(wall_vel[w_i])) * max(span, 0.0))
     wall_e_per_mass = 2 * vwall**2 + gmag * travel
-    if spec.max_speed is not None:
-        max_speed = float(spec.max_speed)
-    else:
-        v0 = float(np.nanmax(np.linalg.norm(vel, axis=1))) if n_init else 0.0
-        vin = max([inl.speed for inl in scene.inlets], default=0.0)
-        vfall = math.sqrt(2 * gmag * float(ext.max()))
-        max_speed = 10 * max(vfall, v0, vin, 2 * vwall, 0.1)
+    max_speed = blow_up_speed(scene, spec, lo, hi)
     out.max_speed = max_speed
 
     if spec.threads is None:

@@ -226,7 +226,7 @@ class _Plan:
     """Everything about one scene's LAMMPS run: inputs to write, outputs to read."""
 
     def __init__(self, backend: LammpsBackend, scene: Scene, spec: RunSpec) -> None:
-        from dem.engine._prepare import _domain
+        from dem.engine._prepare import _domain, blow_up_speed, scene_speeds
 
         self.backend = backend
         self.scene = scene
@@ -284,15 +284,8 @@ class _Plan:
         g = np.asarray(scene.gravity, float)
         self.gravity = g
         gmag = float(np.linalg.norm(g))
-        ext = self.domain[1] - self.domain[0]
-        vfall = math.sqrt(2 * gmag * float(ext.max()))
-        v0 = max([float(np.linalg.norm(b.velocities, axis=1).max()) for b in scene.particles
-                  if len(b)], default=0.0)
-        vin = max([inl.speed for inl in scene.inlets], default=0.0)
-        vwall = max([float(np.linalg.norm(w.motion.velocity)) for w in scene.walls
-                     if w.motion is not None], default=0.0)
-        self.max_speed = (float(spec.max_speed) if spec.max_speed is not None
-                          else 10 * max(vfall, v0, vin, 2 * vwall, 0.1))
+        vfall, v0, vin, vwall = scene_speeds(scene, *self.domain)
+        self.max_speed = blow_up_speed(scene, spec, *self.domain)
         self.chunk = max(1, int(round(backend.chunk_time / self.dt)))
         tc = self.chunk * self.dt
         vtyp = 2.0 * max(vfall, v0, vin, vwall, 0.1)
@@ -391,7 +384,6 @@ class _Plan:
                     vrows.append(f"{atom_id} {_g(v[j, 0])} {_g(v[j, 1])} {_g(v[j, 2])} "
                                  f"{_g(w[j, 0])} {_g(w[j, 1])} {_g(w[j, 2])}")
                 pidx += 1
-        self.n_init_atoms = atom_id
         head = ["graincal scene (SI units)", "", f"{atom_id} atoms",
                 f"{len(self.types)} atom types"]
         if self.molecular:
