@@ -28,7 +28,15 @@ from dataclasses import dataclass
 
 from dem.scene import ParticleTemplate, Scene
 
-__all__ = ["TimeStepInfo", "critical_time_step", "run_time_step", "spring_stiffness"]
+__all__ = ["TimeStepInfo", "critical_time_step", "damping_ratio", "run_time_step",
+           "spring_stiffness"]
+
+
+def damping_ratio(restitution: float) -> float:
+    """Damping ratio of a linear spring-dashpot whose head-on impact rebounds with
+    ``restitution`` e: beta = -ln e / sqrt(pi^2 + ln^2 e) [-]."""
+    le = math.log(restitution)
+    return -le / math.sqrt(math.pi**2 + le**2)
 
 
 def spring_stiffness(youngs_modulus: float, size: float) -> float:
@@ -93,7 +101,7 @@ def critical_time_step(scene: Scene) -> TimeStepInfo:
         if laws["normal"].key == "hysteretic_linear_spring":
             springs = [(k_nl, m_n, "loading"), (k_nl / e**2, m_n, "unloading")]
         else:  # a damped spring is less stable: the limit shrinks by sqrt(1 + z^2) - z
-            zeta = -math.log(e) / math.sqrt(math.pi**2 + math.log(e) ** 2)
+            zeta = damping_ratio(e)
             damping = math.sqrt(1 + zeta**2) - zeta
             springs = [(k_nl / damping**2, m_n, "damped normal")]
         springs.append((kt_ratio * k_nl, m_t, "tangential"))

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem.scene import RunSpec, Scene
-from dem.timestep import _reduced, run_time_step, spring_stiffness
+from dem.timestep import _reduced, damping_ratio, run_time_step, spring_stiffness
 
 N_PLACEMENT_TRIES = 16
 
@@ -318,8 +318,7 @@ def _row(scene: Scene, it, k_nl: float, m_eff: float, i_eff: float, r_eff: float
     rolling = scene.laws.resolve()["rolling"]
     zeta_r = (scene.law_value(a, b, "rolling", "rolling_damping_ratio")
               if any(p.name == "rolling_damping_ratio" for p in rolling.parameters) else 0.0)
-    le = math.log(e)
-    beta = -le / math.sqrt(math.pi**2 + le**2)
+    beta = damping_ratio(e)
     k_t = ktr * k_nl
     mu_r = it.rolling_resistance
     k_r = 2.25 * mu_r**2 * k_nl * r_eff**2

@@ -65,7 +65,7 @@ from dem.lammps._launch import LammpsRunError, find_launcher, run_lammps
 from dem.lammps._walls import wall_region
 from dem.output import run_dataset
 from dem.scene import RunSpec, Scene
-from dem.timestep import run_time_step, spring_stiffness
+from dem.timestep import damping_ratio, run_time_step, spring_stiffness
 
 __all__ = ["LammpsBackend"]
 
@@ -315,8 +315,7 @@ class _Plan:
         e = it.restitution
         ktr = scene.law_value(a, b, "tangential", "tangential_stiffness_ratio")
         zeta_t = scene.law_value(a, b, "tangential", "tangential_damping_ratio")
-        le = math.log(e)
-        beta = -le / math.sqrt(math.pi**2 + le**2)
+        beta = damping_ratio(e)
         k_t = ktr * k_nl
         x_gamma_t = 0.0 if beta == 0 else zeta_t * math.sqrt(ktr) / beta
         mu = it.dynamic_friction if self.backend.friction == "dynamic" else it.static_friction
