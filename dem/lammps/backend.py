@@ -50,7 +50,6 @@ import re
 import shutil
 import tempfile
 import time as _time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -76,14 +75,6 @@ _VERSION_RE = re.compile(r"^LAMMPS \((?P<version>[^)]*)\)", re.MULTILINE)
 
 def _g(x: float) -> str:
     return repr(float(x))
-
-
-@dataclass
-class _Type:
-    """One LAMMPS atom type: a template, fed by the initial blocks or by one inlet."""
-
-    template: int            # index into the run's template list
-    inlet: int = -1          # the inlet that feeds it, -1 for the initial blocks
 
 
 class LammpsBackend:
@@ -250,17 +241,17 @@ class _Plan:
         self.domain = (np.asarray(lo, float), np.asarray(hi, float))
         self.molecular = any(b.kind == "clump" for b in self.bodies)
         # atom types: one per template of the initial blocks, one per inlet
-        types: list[_Type] = []
+        types: list[int] = []   # atom type - 1 -> template index
         self.block_type: dict[int, int] = {}
         for b in scene.particles:
             ti = index[id(b.template)]
             if ti not in self.block_type:
                 self.block_type[ti] = len(types) + 1
-                types.append(_Type(ti))
+                types.append(ti)
         self.inlet_type = []
         for k, inl in enumerate(scene.inlets):
             self.inlet_type.append(len(types) + 1)
-            types.append(_Type(index[id(inl.template)], k))
+            types.append(index[id(inl.template)])
         self.types = types
         self.inlet_counts = [inl.count(scene.material(inl.template.material).density)
                              for inl in scene.inlets]
@@ -445,9 +436,9 @@ class _Plan:
             for j, tj in enumerate(self.types, start=1):
                 if j < i:
                     continue
-                ki, kj = stiff[ti.template], stiff[tj.template]
-                ma = self.templates[ti.template].material
-                mb = self.templates[tj.template].material
+                ki, kj = stiff[ti], stiff[tj]
+                ma = self.templates[ti].material
+                mb = self.templates[tj].material
                 a(f"pair_coeff      {i} {j} {self._model(ma, mb, ki * kj / (ki + kj))}")
         a(f"neighbor        {_g(self.skin)} bin")
         # LAMMPS bins the whole box at half the cutoff; a rig's box holds 1e7 such bins,
@@ -460,12 +451,12 @@ class _Plan:
           (" exclude molecule/intra all" if self.molecular else ""))
         # integration
         sphere_types = [i for i, ty in enumerate(self.types, start=1)
-                        if self.bodies[ty.template].kind == "sphere"]
+                        if self.bodies[ty].kind == "sphere"]
         rolling_free = [i for i in sphere_types
-                        if self.bodies[self.types[i - 1].template].rotation]
+                        if self.bodies[self.types[i - 1]].rotation]
         fixed_spin = [i for i in sphere_types if i not in rolling_free]
         clump_types = [i for i, ty in enumerate(self.types, start=1)
-                       if self.bodies[ty.template].kind == "clump"]
+                       if self.bodies[ty].kind == "clump"]
         for i in rolling_free:
             a(f"fix             move_t{i} t{i} nve/sphere")
         for i in fixed_spin:
@@ -485,9 +476,9 @@ class _Plan:
             a(f"# wall {wall.name!r}: {reg.description}")
             L.extend(reg.commands)
             for i, ty in enumerate(self.types, start=1):
-                t = self.templates[ty.template]
+                t = self.templates[ty]
                 wm = scene.material(wall.material)
-                ki = stiff[ty.template]
+                ki = stiff[ty]
                 kw = spring_stiffness(scene.softening_factor * wm.youngs_modulus,
                                       t.equivalent_diameter)
                 a(f"fix             {reg.region_id}t{i} t{i} wall/gran/region granular "
