@@ -41,7 +41,7 @@ def main() -> None:
                                    "effect rerun at a new reference strength), merged into "
                                    "--out in place of the same-named ones")
     a = ap.parse_args()
-    setup = graincal.maize_setup(2, "quick")
+    setup = graincal.maize_setup(2, "quick", rig="chosen")  # the shipped library's rig
     configs = library_configs()
     if a.only:
         names = a.only.split(",")

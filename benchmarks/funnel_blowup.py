@@ -17,8 +17,8 @@ import dem
 import graincal
 
 if __name__ == "__main__":
-    s = graincal.maize_setup(2, "quick").with_fixed(restitution_pp=0.48628802456729053,
-                                                    restitution_pw=0.7301890156290913)
+    s = graincal.maize_setup(2, "quick", rig="chosen").with_fixed(
+        restitution_pp=0.48628802456729053, restitution_pw=0.7301890156290913)
     point = {"dynamic_friction_pp": 0.1, "dynamic_friction_pw": 0.2}
     pp, pw = s.interactions(point)
     rig = s.funnel

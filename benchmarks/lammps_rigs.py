@@ -32,7 +32,7 @@ def main() -> int:
     if reason is not None:
         print(f"LAMMPS is not available: {reason}")
         return 1
-    setup = maize_setup(2)
+    setup = maize_setup(2, rig="chosen")  # the rig the table below was measured on
     tests = {"drop (150 kernels)": lambda be: DropTest(setup, "steel", be),
              "funnel (0.1 kg)": lambda be: FunnelTest(setup, be, 0.1)}
     walls: dict[tuple[str, str], float] = {}

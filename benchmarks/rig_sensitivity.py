@@ -33,7 +33,7 @@ def one(job: tuple[str, float]) -> tuple[str, float, float, float, str, float]:
     from graincal.setup import maize_setup
 
     name, value = job
-    setup = maize_setup(2)
+    setup = maize_setup(2, rig="chosen")  # the pilot sweeps about our reading
     setup = replace(setup, funnel=replace(setup.funnel, **{name: value}))
     t0 = time.perf_counter()
     out = FunnelTest(setup)(POINT, 1)

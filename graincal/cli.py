@@ -216,7 +216,10 @@ def _twin(args: argparse.Namespace) -> int:
         point = json.loads(lib.attrs["point"])
         cfg = {"name": "twin:custom", "role": "twin", "effects": effects, "delta": {},
                "tests": ("drop", "funnel")}
-        setup = maize_setup(2, str(lib.attrs.get("preset", "quick")).split("+")[0])
+        # The shipped library was built on the hand-chosen funnel (before issue 8's
+        # identified rig), so its twin runs are too.
+        setup = maize_setup(2, str(lib.attrs.get("preset", "quick")).split("+")[0],
+                            rig="chosen")
         one = build_library(setup, point, Path(args.results) / "twin_runs", configs=[cfg],
                             executor=_executor(args.executor), seed=args.seed + 500000,
                             progress=not args.no_progress)
@@ -293,6 +296,98 @@ def _rig(args: argparse.Namespace) -> int:
               f"{float(out['aor_deg']):.2f} deg (sector spread {float(out['aor_deg_std']):.2f}),"
               f" {int(out['n_kernels'])} kernels")
     print(f"wrote {path}")
+    return 0
+
+
+def _identify_rig(args: argparse.Namespace) -> int:
+    """Identify the rigs' unknown dimensions from the paper's tables (issue 8)."""
+    import numpy as np
+
+    from . import identify as idf
+    from .data import _path
+    from .setup import maize_setup
+
+    if len(args.samples) != 1:
+        raise ValueError(f"The '--samples' option of identify-rig takes one Table 8 sample. "
+                         f"Got {args.samples} instead.")
+    if args.material != "maize":
+        raise ValueError("The '--material' option of identify-rig must be 'maize': the "
+                         "paper's tables are of maize.")
+    sample = args.samples[0]
+    folder = Path(args.results)
+    t0 = time.perf_counter()
+    ex = _executor(args.executor)
+    run_kw = dict(executor=ex, backend=args.backend, progress=not args.no_progress)
+    if args.simulate:
+        setup = maize_setup(2, args.preset, density=args.density, rig="chosen")
+        camp = idf.identification_campaign(setup, folder, **run_kw)
+        drops = idf.drop_identification_campaign(
+            {s: maize_setup(s, args.preset, density=args.density, rig="chosen")
+             for s in (1, 2, 3)}, folder, **run_kw)
+    else:
+        camp, drops = idf.shipped_campaign("identify"), idf.shipped_campaign("drop")
+    ident = idf.identify_rig(camp, idf.paper_targets(8, sample), n_draws=args.draws,
+                             seed=args.seed)
+    drop = idf.identify_drop(drops, n_draws=args.draws, seed=args.seed)
+    check = chk = None
+    if not args.no_check:
+        if args.simulate:
+            chk = idf.rig_check_campaign(setup, folder, ident.values, **run_kw)
+        elif idf.has_shipped_campaign("table6"):
+            chk = idf.shipped_campaign("table6")
+        else:
+            print("  no Table 6 check campaign is shipped; --simulate runs it")
+        check = idf.table6_check(chk) if chk is not None else None
+    folder.mkdir(parents=True, exist_ok=True)
+    report = folder / "rig_identification.md"
+    report.write_text(idf.identification_report(ident, check, drop=drop, attrs=camp.attrs))
+    idf.save_paper_rig(folder / "rig_identified.csv", funnel=ident, drop=drop)
+    src = "simulated" if args.simulate else "the shipped campaigns"
+    print(f"graincal identify-rig: {camp.sizes['run']} funnel and {drops.sizes['run']} drop "
+          f"runs ({src}), Table 8 sample {sample}, {time.perf_counter() - t0:.1f} s")
+    dims = {"funnel": ident.dimensions, "drop": drop.dimensions}
+    for rig, table in dims.items():
+        for n, row in table.iterrows():
+            k, u = (1e3, "mm") if row["units"] == "m" else (1.0, row["units"])
+            if row.get("identified", True) is False:
+                print(f"  {rig:6s} {n:16s} {k * row['value']:8.2f} {u} (held: "
+                      f"graincal.identify.DEFAULT_FIXED)")
+                continue
+            print(f"  {rig:6s} {n:16s} {k * row['value']:8.2f} {u} +- {k * row['std']:.2f} "
+                  f"({100 * ident.level:g}%: {k * row['low']:.2f} to {k * row['high']:.2f}; "
+                  f"hand-chosen {k * row['chosen']:.2f})")
+    for r, row in ident.summary.iterrows():
+        print(f"  Table 8 residual, {r}: rms {row['rms']:.3g}, bias {row['bias']:+.3g} "
+              f"({'deg' if r == 'aor_deg' else 'ms'}, ours - paper)")
+    print(f"  Table 1 residual at Table 5's restitutions: rms "
+          f"{float(np.sqrt(np.mean(drop.residuals['diff'] ** 2))):.3f} bins, largest "
+          f"{float(np.abs(drop.residuals['diff']).max()):.3f}")
+    if check is not None:
+        for r, row in check[1].iterrows():
+            print(f"  Table 6 (held out), {r}: rms {row['rms']:.3g}, bias {row['bias']:+.3g}, "
+                  f"mean |rel| {row['mean_abs_rel']:.3f}, r {row['corr']:.2f} "
+                  f"({row['n']} runs)")
+    found = {**{("funnel", k): v for k, v in ident.values.items()},
+             **{("drop", k): v for k, v in drop.values.items()}}
+    if _path(idf._RIG_FILE).is_file():
+        stored = {("funnel", k): v for k, v in idf.paper_rig("funnel").items()}
+        stored.update({("drop", k): v for k, v in idf.paper_rig("drop").items()})
+        diff = max(abs(found[k] - v) / max(abs(v), 1e-3) for k, v in stored.items())
+        print("  the stored rig (graincal/data/rig_paper.csv) "
+              + ("is reproduced" if diff < 1e-4 else f"differs by up to {100 * diff:.2f}%")
+              + f" (largest relative difference {diff:.1e})")
+    else:
+        print("  no rig is stored yet (graincal/data/rig_paper.csv)")
+    if args.store:
+        idf.save_paper_rig(Path(str(_path(idf._RIG_FILE))), funnel=ident, drop=drop)
+        if args.simulate:
+            from .protocol import _save
+
+            for key, ds in (("identify", camp), ("drop", drops), ("table6", chk)):
+                if ds is not None:
+                    _save(idf.slim_campaign(ds), Path(str(_path(idf.CAMPAIGN_FILES[key]))))
+        print("  stored as the paper rig in graincal/data")
+    print(f"wrote {report}")
     return 0
 
 
@@ -378,6 +473,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="contact parameters (default: the setup's fixed values)")
     g.add_argument("--seed", type=int, default=0, help="seed of the fill or the releases")
     g.set_defaults(func=_rig)
+    i = sub.add_parser("identify-rig", help="identify the rigs' unknown dimensions from the "
+                                            "paper's Tables 8, 1 and 5; check on Table 6")
+    _common(i, [2])
+    i.add_argument("--simulate", action="store_true",
+                   help="run the campaigns on the engine (else refit the shipped ones)")
+    i.add_argument("--no-check", action="store_true", help="skip the held-out Table 6 check")
+    i.add_argument("--draws", type=int, default=300, help="uncertainty draws")
+    i.add_argument("--seed", type=int, default=0, help="seed of the draws")
+    i.add_argument("--store", action="store_true",
+                   help="store the result as the paper rig in graincal/data (developers)")
+    i.set_defaults(func=_identify_rig)
     return p
 
 

@@ -306,7 +306,8 @@ class CalibrationSetup:
 def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
                 density: str = "particle", drop: DropRig | None = None,
                 funnel: FunnelRig | None = None, template: Any = None,
-                fixed: Mapping[str, float] | None = None) -> CalibrationSetup:
+                fixed: Mapping[str, float] | None = None,
+                rig: str = "paper") -> CalibrationSetup:
     """The setup of one embedded maize sample (Table 3 material, our default rigs).
 
     Parameters
@@ -316,7 +317,15 @@ def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
     density : {"particle", "bulk"}
         Kernel density choice (see ``graincal.data.maize_sample``).
     drop, funnel : rigs, optional
-        Defaults: the rigs of ``graincal/data/rigs.md`` with the preset's fields.
+        Defaults: the rigs of ``graincal/data/rigs.md`` with the preset's fields, and
+        the funnel dimensions that ``rig`` names.
+    rig : {"paper", "chosen"}
+        Rig dimensions where ``drop`` or ``funnel`` is not given: ``"paper"``,
+        those identified from the paper's tables (``graincal/data/rig_paper.csv``,
+        :func:`graincal.identify.paper_rig`: the funnel's outlet and cone from
+        Table 8, the drop rig's height and bin origin from Tables 1 and 5);
+        ``"chosen"``, the hand-chosen defaults of :class:`dem.rigs.FunnelRig` and
+        :class:`dem.rigs.DropRig` (``graincal/data/rigs.md``).
     template : dem.ParticleTemplate, optional
         Default: :func:`maize_kernel` at the preset's array distance.
     fixed : dict, optional
@@ -327,6 +336,15 @@ def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
     from graincal import data
 
     p = _preset(preset)
+    if rig not in ("paper", "chosen"):
+        raise ValueError(f"The 'rig' parameter of maize_setup must be 'paper' or 'chosen'. "
+                         f"Got {rig!r} instead.")
+    dims: dict[str, float] = {}
+    drop_dims: dict[str, float] = {}
+    if rig == "paper":
+        from .identify import paper_rig
+
+        dims, drop_dims = paper_rig("funnel"), paper_rig("drop")
     props = data.maize_sample(sample, density=density)
     mat = dem.Material(**props.as_material_kwargs())
     steel_row = data.load_table("wall_material")
@@ -343,6 +361,6 @@ def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
         p.array_distance, tolerance=p.polygon_tolerance, rounding_radius=p.rounding_radius)
     return CalibrationSetup(
         name=f"maize-{sample}", template=tmpl, material=mat, wall=steel,
-        drop=drop if drop is not None else DropRig(**p.drop),
-        funnel=funnel if funnel is not None else FunnelRig(**p.funnel),
+        drop=drop if drop is not None else DropRig(**{**drop_dims, **p.drop}),
+        funnel=funnel if funnel is not None else FunnelRig(**{**dims, **p.funnel}),
         preset=p, fixed=base)

@@ -284,7 +284,7 @@ def test_shipped_library_reproduces_on_this_engine(library):
     cfgs = json.loads(library.attrs["configs"])
     key = "drop|p-w|avg_bin"
     seed = int(library["seed"].sel(config="base#0", key=key))
-    setup = graincal.maize_setup(2, str(library.attrs["preset"]))
+    setup = graincal.maize_setup(2, str(library.attrs["preset"]), rig="chosen")   # its rig
     point = json.loads(library.attrs["point"])
     out = LibraryRun(setup, point, cfgs, "drop")({"config": 0, "plate": PLATES.index("p-w")},
                                                  seed)
