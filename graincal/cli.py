@@ -366,7 +366,7 @@ def _identify_rig(args: argparse.Namespace) -> int:
         for r, row in check[1].iterrows():
             print(f"  Table 6 (held out), {r}: rms {row['rms']:.3g}, bias {row['bias']:+.3g}, "
                   f"mean |rel| {row['mean_abs_rel']:.3f}, r {row['corr']:.2f} "
-                  f"({row['n']} runs)")
+                  f"({int(row['n'])} runs)")
     found = {**{("funnel", k): v for k, v in ident.values.items()},
              **{("drop", k): v for k, v in drop.values.items()}}
     if _path(idf._RIG_FILE).is_file():

@@ -1,4 +1,4 @@
-"""Identify the paper's unknown funnel dimensions from its own simulation tables (issue 8).
+"""Identify the paper's unknown rig dimensions from its own tables (issue 8).
 
 The paper does not give the dimensions of its funnel (only the 100 mm upper
 diameter), but it publishes what its simulated funnel gave at known contact
@@ -12,6 +12,9 @@ paper's Table 8, with their uncertainty and the residual that remains (how far
 our engine differs from Rocky at equal inputs). :func:`rig_check_campaign`
 then runs the paper's Table 6 settings on the identified rig, which the
 identification never saw, and :func:`table6_check` tabulates the error.
+:func:`drop_identification_campaign` and :func:`identify_drop` do the same for
+the drop rig's height and bin origin from Table 1's bin numbers at Table 5's
+restitutions.
 
 The identified rig is stored in ``graincal/data/rig_paper.csv``
 (:func:`paper_rig`); :func:`graincal.maize_setup` uses it by default
@@ -430,7 +433,7 @@ def identify_rig(campaign: xr.Dataset, targets: xr.Dataset | None = None, *,
         "diff_aor_deg": p_hat["aor_deg"] - y["aor_deg"],
         "paper_discharge_ms": y["discharge_s"], "ours_discharge_ms": p_hat["discharge_s"],
         "diff_discharge_ms": p_hat["discharge_s"] - y["discharge_s"]},
-        index=pd.Index(np.asarray(targets["run"].values), name="run"))
+        index=pd.Index(np.asarray(targets["run"].values).astype(int), name="run"))
     summ = pd.DataFrame([{
         "response": r, "rms": float(np.sqrt(np.mean((p_hat[r] - y[r]) ** 2))),
         "bias": float(np.mean(p_hat[r] - y[r])), "weight_sigma": sig[r],
@@ -803,8 +806,9 @@ def identify_drop(campaign: xr.Dataset, measured: xr.Dataset | None = None, *,
     (xbar(h) - origin) / width + 1/2, xbar(h) each (sample, plate)'s mean landing
     distance fitted as a quadratic in the height over the run heights: exact while no
     kernel lands short of bin 1 or past the last (``short_of_bin1`` in the residuals
-    says how many did at the nearest run height). ``cost`` also gives, per run height,
-    the exact-binning cost at its own best origin.
+    says how many did at the nearest run height, and ``exact_at_nearest`` is that run's
+    exactly binned average there). ``cost`` also gives, per run height, the
+    exact-binning cost at its own best origin.
     The uncertainty draws resample each run's kernels and Table 1's means (normal, with
     their standard errors) and solve again.
 
@@ -926,6 +930,8 @@ def identify_drop(campaign: xr.Dataset, measured: xr.Dataset | None = None, *,
                                      f"_sample{k[0]}", math.nan))
         res.append({"sample": k[0], "contact": contact[k[1]], "restitution": e,
                     "measured": tg[k][0], "measured_se": tg[k][1], "ours": ours,
-                    "diff": ours - tg[k][0], "short_of_bin1": before})
+                    "diff": ours - tg[k][0], "short_of_bin1": before,
+                    "nearest_run_height": float(near),
+                    "exact_at_nearest": _avg_bin(xs[(near, k)], b_star, bin_width, n_bins)})
     cost = pd.DataFrame({"drop_height": hs, "cost": costs, "best_bin_origin": origins})
     return DropIdentification(dims, pd.DataFrame(res), cost, n_draws, level)
