@@ -36,6 +36,7 @@ import xarray as xr
 
 import dem
 import doe
+from dem.rigs.drop import bin_numbers
 from surrogate import ResponseSurface
 
 from .protocol import FunnelTest, _campaign, usable_runs
@@ -772,7 +773,7 @@ def drop_identification_campaign(setups: Mapping[int, CalibrationSetup],
 
 def _avg_bin(x: np.ndarray, origin: float, width: float, n_bins: int) -> float:
     x = x[np.isfinite(x)]
-    idx = np.clip(np.floor((x - origin) / width).astype(int) + 1, 1, n_bins)
+    idx = bin_numbers(x, origin, width, n_bins)
     return float(idx.mean()) if idx.size else math.nan
 
 
@@ -861,7 +862,7 @@ def identify_drop(campaign: xr.Dataset, measured: xr.Dataset | None = None, *,
         c = 0.0
         for k in keys:
             x = xs[(h, k)]
-            idx = np.clip(np.floor((x - b) / bin_width) + 1, 1, n_bins)
+            idx = bin_numbers(x, b, bin_width, n_bins)
             c += (idx.mean() - tg[k][0]) ** 2 / (tg[k][1] ** 2 + idx.var() / max(idx.size, 1))
         return c
 

@@ -10,9 +10,9 @@ A :class:`TemplateMix` in place of the template fills or feeds several shapes
 or sizes of one material.
 """
 
-from dem.rigs.drop import DropRig, average_bin_number
+from dem.rigs.drop import DropRig, average_bin_number, bin_numbers
 from dem.rigs._mix import TemplateMix
 from dem.rigs.funnel import FunnelRig, loose_fill, outflow_time
 
-__all__ = ["DropRig", "FunnelRig", "TemplateMix", "average_bin_number", "loose_fill",
+__all__ = ["DropRig", "FunnelRig", "TemplateMix", "average_bin_number", "bin_numbers", "loose_fill",
            "outflow_time"]

@@ -47,9 +47,18 @@ from dem.rigs._meshes import rectangle
 from dem.rigs._mix import TemplateMix
 from dem.scene import Inlet, Interaction, Material, Output, ParticleTemplate, Scene, Wall
 
-__all__ = ["DropRig", "average_bin_number"]
+__all__ = ["DropRig", "average_bin_number", "bin_numbers"]
 
 PLATES = ("steel", "kernel")
+
+
+def bin_numbers(x, origin: float, width: float, n_bins: int) -> np.ndarray:
+    """The bin (numbered from 1) of each landing point ``x`` [m]: bin 1 starts at ``origin``
+    [m], each is ``width`` [m] wide, and a point short of bin 1 or past bin ``n_bins`` is
+    counted in that end bin (the rig's measurement; ``DropRig.measure`` reports how many
+    passed the last)."""
+    idx = np.floor((np.asarray(x, dtype=float) - origin) / width).astype(int) + 1
+    return np.clip(idx, 1, n_bins)
 
 
 def average_bin_number(counts) -> float:
@@ -244,9 +253,8 @@ class DropRig(RigRunSpec):
             if cc is not None and cc[k, i] > 0:
                 in_contact += 1
         x = np.asarray(landing, dtype=float)
-        idx = np.floor((x - self.bin_origin) / self.bin_width).astype(int) + 1
-        beyond = int(np.sum(idx > self.n_bins))
-        idx = np.clip(idx, 1, self.n_bins)
+        beyond = int(np.sum((x - self.bin_origin) / self.bin_width >= self.n_bins))
+        idx = bin_numbers(x, self.bin_origin, self.bin_width, self.n_bins)
         counts = np.bincount(idx, minlength=self.n_bins + 1)[1:]
         avg = average_bin_number(counts) if counts.sum() else math.nan
         out = xr.Dataset(
