@@ -34,14 +34,13 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-import dem
 import doe
 from dem.rigs.drop import bin_numbers
 from surrogate import ResponseSurface
 
 from .protocol import FunnelTest, _campaign, usable_runs
 from .setup import CONTACT_NAMES, CalibrationSetup
-from .twin import _RESEED
+from .twin import reseeding
 
 __all__ = ["RIG_FACTORS", "DEFAULT_FIXED", "RigFunnelTest", "identification_campaign",
            "identify_rig", "RigIdentification", "rig_check_campaign", "table6_check", "paper_rig",
@@ -106,12 +105,7 @@ class RigFunnelTest:
         is run once more from another seed (another random fill, an equally valid sample of
         the same point), and its attrs say so (``reseeded_from``)."""
         setup, rest = self.rig_for(point)
-        try:
-            out = FunnelTest(setup, self.backend)(rest, seed)
-        except dem.SimulationError as exc:
-            first = str(exc).split(";")[0]
-            out = FunnelTest(setup, self.backend)(rest, seed + _RESEED)
-            out.attrs["reseeded_from"] = f"seed {seed}: {first}"
+        out = reseeding(lambda sd: FunnelTest(setup, self.backend)(rest, sd), seed)
         for k in RIG_FACTORS:
             out.attrs[f"rig_{k}"] = float(getattr(setup.funnel, k))
         return out

@@ -119,8 +119,20 @@ def library_configs(*, replicates: int = 3, twins: bool = True,
     return out
 
 
-#: Seed offset of a library run repeated after a blow-up.
+#: Seed offset of a run repeated after a blow-up.
 _RESEED = 104729
+
+
+def reseeding(run, seed: int) -> xr.Dataset:
+    """``run(seed)``; if that blows up (``dem.SimulationError``), ``run(seed + _RESEED)``
+    once, its attrs saying so (``reseeded_from``)."""
+    try:
+        return run(seed)
+    except dem.SimulationError as exc:
+        first = str(exc).split(";")[0]
+    out = run(seed + _RESEED)
+    out.attrs["reseeded_from"] = f"seed {seed}: {first}"
+    return out
 
 
 @dataclass
@@ -139,13 +151,7 @@ class LibraryRun:
         evaluators' own retry) is run once more from another seed (another random fill or
         release sequence: an equally valid sample of the same configuration), and its attrs
         say so (``reseeded_from``)."""
-        try:
-            return self._run(point, seed)
-        except dem.SimulationError as exc:
-            first = str(exc).split(";")[0]
-        out = self._run(point, seed + _RESEED)
-        out.attrs["reseeded_from"] = f"seed {seed}: {first}"
-        return out
+        return reseeding(lambda sd: self._run(point, sd), seed)
 
     def _run(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
         cfg = self.configs[int(round(point["config"]))]
