@@ -17,16 +17,21 @@ def main() -> None:
         surfaces = {r: ResponseSurface().fit(t8, r) for r in ("angle_of_repose", "discharge_time")}
     fit = (time.perf_counter() - t) / 20
     t = time.perf_counter()
-    sol = solve_desirability(surfaces, {"angle_of_repose": Target(28.52), "discharge_time": Target(2382.0)})
+    goals = {"angle_of_repose": Target(28.52), "discharge_time": Target(2382.0)}
+    sol = solve_desirability(surfaces, goals)
     solve = time.perf_counter() - t
+    targets = {"angle_of_repose": (28.52, 0.727), "discharge_time": (2382.0, 16.9)}
     t = time.perf_counter()
-    calibration_uncertainty(surfaces, {"angle_of_repose": (28.52, 0.727), "discharge_time": (2382.0, 16.9)},
-                            solution=sol.params, n_draws=2000)
+    calibration_uncertainty(surfaces, targets, solution=sol.params, n_draws=2000)
+    ls = time.perf_counter() - t
+    t = time.perf_counter()
+    calibration_uncertainty(surfaces, targets, solution=sol.params, n_draws=2000, goals=goals)
     mc = time.perf_counter() - t
     total = fit + solve + mc
     print(f"fit two auto-order surfaces: {fit * 1e3:8.1f} ms")
     print(f"desirability multistart:     {solve * 1e3:8.1f} ms")
-    print(f"uncertainty, 2000 draws:     {mc * 1e3:8.1f} ms")
+    print(f"uncertainty, 2000 draws:     {mc * 1e3:8.1f} ms (desirability, as the protocol runs it)")
+    print(f"  least-squares draws:       {ls * 1e3:8.1f} ms (ratio {ls / mc:.2f})")
     print(f"share of one sample: fit {fit / total:.0%}, solve {solve / total:.0%}, uncertainty {mc / total:.0%}")
 
 

@@ -431,9 +431,10 @@ def solve_friction(rsm: xr.Dataset, measured: xr.Dataset, sample: Any, *,
                              f"({left[r]} gave no response); a surface in {len(factors)} "
                              f"factors needs at least {len(factors) + 2}.")
         surfaces[r] = ResponseSurface(factors=factors, order="auto", alpha=alpha).fit(data_ok, r)
-    sol = solve_desirability(surfaces, {r: Target(m) for r, (m, _) in targets.items()}, seed=seed)
+    goals = {r: Target(m) for r, (m, _) in targets.items()}
+    sol = solve_desirability(surfaces, goals, seed=seed)
     unc = calibration_uncertainty(surfaces, targets, solution=sol.params, n_draws=n_draws,
-                                  level=level, seed=seed)
+                                  level=level, seed=seed, goals=goals)
     rows = []
     for name, v in sol.params.items():
         lo, hi = unc.interval[name]

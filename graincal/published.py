@@ -181,8 +181,9 @@ def calibrate_published(
             r: (float(t2[r].sel(sample=s)), float(t2[f"{r}_std"].sel(sample=s)) / np.sqrt(n_repeats))
             for r in RESPONSES
         }
-        sol = solve_desirability(surfaces, {r: Target(m) for r, (m, _) in targets.items()}, seed=seed)
+        goals = {r: Target(m) for r, (m, _) in targets.items()}
+        sol = solve_desirability(surfaces, goals, seed=seed)
         unc = calibration_uncertainty(surfaces, targets, solution=sol.params, n_draws=n_draws,
-                                      level=level, seed=seed)
+                                      level=level, seed=seed, goals=goals)
         out.samples[int(s)] = SampleCalibration(int(s), surfaces, sol, unc, targets)
     return out

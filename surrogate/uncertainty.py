@@ -5,9 +5,14 @@ experimental scatter of the targets, and the surrogate's own error (its
 coefficients are estimated from a finite, noisy design). Both are propagated
 by Monte Carlo: each draw perturbs the targets with their standard deviations
 and the coefficients of every surface with their OLS covariance, then solves
-the weighted least-squares calibration again within the bounds. The result
-gives an interval and a correlation for each calibrated parameter, and the
-linearised (delta-method) covariance beside it as a check.
+the calibration again within the bounds, by the estimator that gave the
+nominal value: weighted least squares by default, or the desirability
+optimum when ``goals`` are given (the two agree where every target can be
+met; where one cannot, they trade the targets off differently, and draws of
+the other estimator would give an interval that need not contain the value).
+The result gives an interval and a correlation for each calibrated
+parameter, and the linearised (delta-method, least-squares) covariance
+beside it as a check.
 
 References
 ----------
@@ -29,6 +34,7 @@ import xarray as xr
 from scipy.optimize import least_squares
 
 from ._terms import model_matrix, model_matrix_jacobian
+from .desirability import Target
 from .response_surface import ResponseSurface
 
 __all__ = ["CalibrationUncertainty", "calibration_uncertainty"]
@@ -47,7 +53,8 @@ class CalibrationUncertainty:
     interval : dict
         Central interval at ``level`` (percentiles of the draws).
     correlation : pandas.DataFrame
-        Correlation matrix of the calibrated parameters.
+        Correlation matrix of the calibrated parameters (NaN for one that every
+        draw puts on the same bound).
     linearised_std : dict
         Delta-method standard deviation at the nominal solution (targets'
         scatter plus surrogate variance), for comparison.
@@ -60,6 +67,8 @@ class CalibrationUncertainty:
         Confidence level of ``interval``.
     symbols : dict
         Factor name -> symbol.
+    objective : str
+        What each draw solved: ``"least_squares"`` or ``"desirability"``.
     """
 
     value: dict[str, float]
@@ -71,6 +80,7 @@ class CalibrationUncertainty:
     draws: xr.Dataset
     level: float
     symbols: dict[str, str]
+    objective: str = "least_squares"
 
     def to_frame(self) -> pd.DataFrame:
         """One row per parameter: value, std, interval, linearised std, at-bound fraction."""
@@ -95,6 +105,75 @@ def _err(name: str, constraint: str, value: object) -> ValueError:
     )
 
 
+def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
+                         goals: list[Target], y_ranges: list[tuple[float, float]],
+                         t: np.ndarray, *, chunk: int = 256) -> np.ndarray:
+    """Coded desirability optimum of each draw, by a coarse grid and local refinement.
+
+    ``betas[j]`` is (n, p_j) (the coefficients of response j in every draw) and
+    ``t`` is (n, n_responses) (the drawn target values). Each draw's ``Target``
+    takes its drawn value, with the goal's limits, or the surface's observed
+    range widened to the value where a limit is not set (``Target.resolve``).
+    The objective is that of :func:`surrogate.solve_desirability`: -D where
+    D > 0, else the summed normalised violation of the limits. A grid of about
+    4000 points finds the best region of every draw at once (global, as the
+    multistart solve is); 16 rounds of a 5-point-per-factor grid at half the
+    spacing each round then refine it, to 1e-5 of the coded range.
+    """
+    k = box.shape[0]
+    n = t.shape[0]
+    m = max(3, int(round(4000 ** (1.0 / k))))
+    axes = [np.linspace(lo, hi, m) for lo, hi in box]
+    coarse = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, k)
+    X0 = [model_matrix(coarse, P) for P in powers]
+    lo_, hi_ = [], []
+    for j, (g, (ylo, yhi)) in enumerate(zip(goals, y_ranges)):
+        lo_.append(np.full(n, g.low) if g.low is not None else np.minimum(ylo, t[:, j]))
+        hi_.append(np.full(n, g.high) if g.high is not None else np.maximum(yhi, t[:, j]))
+    r = np.array([g.importance for g in goals], dtype=float)
+
+    def objective(pred: list[np.ndarray], rows: np.ndarray) -> np.ndarray:
+        # pred[j]: (len(rows), points) predictions of response j for draws ``rows``
+        logd = np.zeros_like(pred[0])
+        alive = np.ones(pred[0].shape, dtype=bool)
+        viol = np.zeros_like(pred[0])
+        for j, g in enumerate(goals):
+            y = pred[j]
+            lo, hi, tv = lo_[j][rows, None], hi_[j][rows, None], t[rows, j][:, None]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                up = np.where(tv > lo, (y - lo) / (tv - lo), np.where(y == tv, 1.0, 0.0))
+                down = np.where(hi > tv, (hi - y) / (hi - tv), np.where(y == tv, 1.0, 0.0))
+            d = np.where((y >= lo) & (y <= tv), up, np.where((y > tv) & (y <= hi), down, 0.0))
+            d = np.clip(d, 0.0, 1.0) ** g.weight
+            alive &= d > 0
+            with np.errstate(divide="ignore"):
+                logd += r[j] * np.log(np.where(d > 0, d, 1.0))
+            viol += (np.maximum(lo - y, 0) + np.maximum(y - hi, 0)) / (hi - lo)
+        D = np.exp(logd / r.sum())
+        return np.where(alive, -D, viol + 1e-12)
+
+    best = np.empty((n, k))
+    for s0 in range(0, n, chunk):
+        rows = np.arange(s0, min(n, s0 + chunk))
+        f = objective([(X @ b[rows].T).T for X, b in zip(X0, betas)], rows)
+        best[rows] = coarse[np.argmin(f, axis=1)]
+    h = (box[:, 1] - box[:, 0]) / (m - 1)
+    offsets = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, 5)] * k, indexing="ij"),
+                       axis=-1).reshape(-1, k)
+    for _ in range(16):
+        for s0 in range(0, n, chunk):
+            rows = np.arange(s0, min(n, s0 + chunk))
+            pts = np.clip(best[rows, None, :] + offsets[None, :, :] * h,
+                          box[:, 0], box[:, 1])                      # (rows, 5^k, k)
+            flat = pts.reshape(-1, k)
+            pred = [np.einsum("rpt,rt->rp", model_matrix(flat, P).reshape(len(rows), -1, len(b[0])),
+                              b[rows]) for P, b in zip(powers, betas)]
+            f = objective(pred, rows)
+            best[rows] = pts[np.arange(len(rows)), np.argmin(f, axis=1)]
+        h = h / 2.0
+    return best
+
+
 def calibration_uncertainty(
     surfaces: Mapping[str, ResponseSurface],
     targets: Mapping[str, tuple[float, float]],
@@ -105,6 +184,7 @@ def calibration_uncertainty(
     include_surrogate: bool = True,
     level: float = 0.95,
     seed: int | None = 0,
+    goals: Mapping[str, Target] | None = None,
 ) -> CalibrationUncertainty:
     """Propagate target scatter and surrogate error into the calibrated values.
 
@@ -130,6 +210,15 @@ def calibration_uncertainty(
         Confidence level of the intervals.
     seed : int, optional
         Seed (``numpy.random.default_rng``).
+    goals : dict of str to Target, optional
+        The desirability goals that gave ``solution`` (one ``Target`` per
+        target, as passed to :func:`surrogate.solve_desirability`). When given,
+        every draw maximises the desirability, its ``Target`` values drawn from
+        ``targets``, instead of solving weighted least squares, so that the
+        interval is that of the desirability estimator; the draws' solver is a
+        grid refined to 1e-5 of the coded range. Where the targets can all be
+        met both give the same solutions; where one cannot, only this keeps the
+        value inside its interval.
     """
     if not surfaces or any(not hasattr(s, "coef_") for s in surfaces.values()):
         raise _err("surfaces", "a non-empty dict of fitted ResponseSurface", surfaces)
@@ -146,6 +235,12 @@ def calibration_uncertainty(
     if not (isinstance(n_draws, int) and n_draws >= 10):
         raise _err("n_draws", "an int in the range [10, inf)", n_draws)
     keys = list(targets)
+    if goals is not None:
+        missing = [k for k in keys if not isinstance(goals.get(k), Target)]
+        extra = [k for k in goals if k not in targets]
+        if missing or extra:
+            raise _err("goals", f"a Target for each of the targets {keys} and nothing else",
+                       goals)
     space = surfaces[keys[0]].space_
     for k in keys:
         if surfaces[k].space_.names != space.names:
@@ -192,7 +287,11 @@ def calibration_uncertainty(
                           xtol=1e-12, ftol=1e-12, gtol=1e-12, method="trf")
         return r.x
 
-    if solution is None:
+    if solution is None and goals is not None:
+        c0 = _desirability_optima(box, powers, [b[None, :] for b in coefs],
+                                  [goals[k] for k in keys],
+                                  [surfaces[k].y_range_ for k in keys], mean[None, :])[0]
+    elif solution is None:
         c0 = solve(mean, coefs, box.mean(axis=1))
     else:
         c0 = space.to_coded(np.array([[float(solution[f.name]) for f in space]]))[0]
@@ -205,7 +304,13 @@ def calibration_uncertainty(
         if include_surrogate else np.broadcast_to(b, (n_draws, b.size))
         for k, b in zip(keys, coefs)
     ]
-    sols = np.array([solve(t_draws[n], [bd[n] for bd in beta_draws], c0) for n in range(n_draws)])
+    if goals is None:
+        sols = np.array([solve(t_draws[n], [bd[n] for bd in beta_draws], c0)
+                         for n in range(n_draws)])
+    else:
+        sols = _desirability_optima(box, powers, [np.asarray(b) for b in beta_draws],
+                                    [goals[k] for k in keys],
+                                    [surfaces[k].y_range_ for k in keys], t_draws)
     natural = space.to_natural(sols)
     on_bound = (np.isclose(sols, box[:, 0], atol=1e-7) | np.isclose(sols, box[:, 1], atol=1e-7))
 
@@ -223,7 +328,8 @@ def calibration_uncertainty(
     alpha = (1 - level) / 2
     nat0 = space.to_natural(c0[None, :])[0]
     names = space.names
-    corr = np.corrcoef(natural.T) if len(space) > 1 else np.ones((1, 1))
+    with np.errstate(invalid="ignore", divide="ignore"):  # NaN for a parameter pinned on a bound
+        corr = np.corrcoef(natural.T) if len(space) > 1 else np.ones((1, 1))
     draws = xr.Dataset(
         {f.name: ("draw", natural[:, i], {"units": f.units, "symbol": f.label}) for i, f in enumerate(space)},
         coords={"draw": np.arange(n_draws)},
@@ -241,4 +347,5 @@ def calibration_uncertainty(
         draws=draws,
         level=level,
         symbols={f.name: f.label for f in space},
+        objective="least_squares" if goals is None else "desirability",
     )

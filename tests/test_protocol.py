@@ -108,6 +108,22 @@ def test_solve_friction_scales_the_measured_time_to_the_rigs_mass():
     np.testing.assert_allclose(half["value"].values, full["value"].values, atol=1e-3)
 
 
+def test_solve_friction_interval_holds_its_value_when_the_aor_is_out_of_reach():
+    """Our engine's AoR runs about 10 deg below Rocky's: with Table 8's AoR lowered by 15 deg
+    the measured 28.5 deg cannot be met, and the desirability optimum keeps the discharge
+    time on its target. Least-squares draws had put both ends of the ppd interval at 0.400
+    beside a value of 0.388; the draws now re-solve the desirability."""
+    camp = _table8_campaign(2)
+    camp["aor_deg"] = camp["aor_deg"] - 15.0
+    out, _ = solve_friction(camp, graincal.embedded_funnel_experiment(), 2, n_draws=500)
+    assert "not reachable" in out.attrs["message"]
+    for name in ("dynamic_friction_pp", "dynamic_friction_pw"):
+        r = out.sel(parameter=name)
+        assert float(r["low"]) <= float(r["value"]) <= float(r["high"])
+    assert float(out["high"].sel(parameter="dynamic_friction_pp")) \
+        - float(out["low"].sel(parameter="dynamic_friction_pp")) > 0.005
+
+
 def test_solve_friction_leaves_out_clogged_runs_and_says_so():
     camp = _table8_campaign(2)
     camp["status"].values[7] = "no_discharge"        # the rig leaves both responses NaN

@@ -5,7 +5,8 @@ import pytest
 
 import doe
 from graincal import data
-from surrogate import ResponseSurface, calibration_uncertainty
+from surrogate import (Maximize, ResponseSurface, Target, calibration_uncertainty,
+                       solve_desirability)
 
 SPACE = [doe.Factor("a", 0.0, 1.0), doe.Factor("b", 0.0, 2.0)]
 
@@ -74,3 +75,62 @@ def test_model_jacobian_matches_finite_differences():
         dc[i] = h
         fd = (model_matrix(c + dc, powers)[0] - model_matrix(c - dc, powers)[0]) / (2 * h)
         np.testing.assert_allclose(jac[:, i], fd, atol=1e-8)
+
+
+def test_desirability_draws_keep_the_value_inside_its_interval_when_a_target_is_out_of_reach():
+    # y1 = 10 + 4a + b reaches at most 16; aiming it at 20 makes the desirability optimum
+    # sit on the kink y2 = 1 at a = 1 (b = 5/3, analytic), while weighted least squares
+    # trades y2 off its target: with c = b - 1, (c - 5) / 0.3^2 = 3 (2 - 3c) / 0.1^2 at a = 1,
+    # so b = 1 + 59/82 = 1.7195.
+    s = _linear_surfaces()
+    targets = {"y1": (20.0, 0.3), "y2": (1.0, 0.1)}
+    goals = {k: Target(m) for k, (m, _) in targets.items()}
+    sol = solve_desirability(s, goals)
+    assert sol.params["a"] == pytest.approx(1.0, abs=1e-6)
+    assert sol.params["b"] == pytest.approx(5 / 3, abs=2e-3)
+    ls = calibration_uncertainty(s, targets, solution=sol.params, include_surrogate=False,
+                                 n_draws=2000, seed=3)
+    de = calibration_uncertainty(s, targets, solution=sol.params, include_surrogate=False,
+                                 n_draws=2000, seed=3, goals=goals)
+    assert ls.objective == "least_squares" and de.objective == "desirability"
+    # least-squares draws scatter about the least-squares optimum, not the reported value
+    assert np.median(ls.draws["b"]) == pytest.approx(1 + 59 / 82, abs=0.005)
+    # desirability draws about the value; y2 alone fixes b on a = 1: std = 0.1 / 3
+    assert np.median(de.draws["b"]) == pytest.approx(sol.params["b"], abs=0.005)
+    assert de.std["b"] == pytest.approx(0.1 / 3, rel=0.05)
+    lo, hi = de.interval["b"]
+    assert lo < sol.params["b"] < hi
+    assert de.at_bound["a"] == 1.0
+
+
+def test_desirability_draws_agree_with_least_squares_where_every_target_is_met():
+    s = _linear_surfaces()
+    a0, b0 = 0.5, 1.0
+    targets = {"y1": (10 + 4 * a0 + b0, 0.05), "y2": (5 + a0 - 3 * b0, 0.08)}
+    goals = {k: Target(m) for k, (m, _) in targets.items()}
+    ls = calibration_uncertainty(s, targets, n_draws=300, seed=4)
+    de = calibration_uncertainty(s, targets, n_draws=300, seed=4, goals=goals)
+    for f in ("a", "b"):
+        # same draws, both solve y = target exactly: equal to the grid's 1e-5 resolution
+        assert np.max(np.abs(ls.draws[f].values - de.draws[f].values)) < 1e-4
+    assert de.value["a"] == pytest.approx(a0, abs=1e-3)
+
+
+def test_desirability_nominal_matches_solve_desirability_on_table8():
+    t8 = data.paper_rsm_design().sel(sample=2)
+    s = {r: ResponseSurface().fit(t8, r) for r in ("angle_of_repose", "discharge_time")}
+    targets = {"angle_of_repose": (28.52, 0.727), "discharge_time": (2382.0, 16.9)}
+    goals = {k: Target(m) for k, (m, _) in targets.items()}
+    sol = solve_desirability(s, goals)
+    u = calibration_uncertainty(s, targets, n_draws=50, seed=0, goals=goals)  # no solution given
+    for name, v in sol.params.items():
+        assert u.value[name] == pytest.approx(v, abs=1e-4)
+
+
+def test_goals_must_be_a_target_per_target():
+    s = _linear_surfaces()
+    targets = {"y1": (12.0, 0.1), "y2": (3.0, 0.1)}
+    with pytest.raises(ValueError, match="'goals' parameter of calibration_uncertainty"):
+        calibration_uncertainty(s, targets, goals={"y1": Target(12.0)})
+    with pytest.raises(ValueError, match="'goals' parameter of calibration_uncertainty"):
+        calibration_uncertainty(s, targets, goals={"y1": Target(12.0), "y2": Maximize()})
