@@ -1,11 +1,17 @@
-"""Reproduce the funnel blow-up of the quick preset (open bug; see the note of issue 5).
+"""The funnel blow-up of the quick preset, found and fixed: this run must now finish.
 
-Response-surface run 1 of the main job: sample 2, quick preset, ppd = 0.1, pbd = 0.2, the
-calibrated restitutions CP = 0.4863, CB = 0.7302, seed 1, at 0.1 of the critical step. At
-t = 0.29 s kernel 636, inside the settling bed (r = 5 mm, z = 188 mm, far from every wall), jumps
-from 0.07 to 2.5 m/s within 2 ms and the run stops with "kinetic energy grew beyond what the scene
-can supply": a kernel-kernel contact returns a wrong overlap or normal. Prints the last frames of
-the blown-up particle. About 1 min on one core.
+Response-surface run 1 of an earlier main job: sample 2, quick preset, ppd = 0.1, pbd = 0.2,
+restitutions CP = 0.4863, CB = 0.7302, seed 1, at 0.1 of the critical step. Kernels 636 and 617,
+flying above the settling bed, touched at t = 0.289004 s; two steps later the contact point that
+`dem.engine._convex.centroid2d` gave for their thin patch lay 55 mm from both centres. The
+torque of that lever spun them to 15000 and 8000 rad/s within five steps. The run stopped at
+t = 0.30 s with "kinetic energy grew beyond what the scene can supply".
+
+The cause: the shoelace sums ran in world coordinates (0.19 m), so a patch a few tenths of a
+millimetre long and thin cancelled to its last digits. They now run about the vertices' mean,
+and the centroid stays in the patch's bounding box. Regression tests: the two kernels' contact in
+`tests/test_dem_polyhedra.py`. The script prints "no blow-up" when the run ends cleanly, or
+the last frames of the particle that blew up. It takes about 1 min on one core, warm.
 """
 
 import math
@@ -31,7 +37,7 @@ if __name__ == "__main__":
     try:
         dem.run(sc, dem.RunSpec(duration=0.35, seed=1, threads=1, skin=s.skin,
                                 safe_fraction=0.1))
-        print("no blow-up (the bug may be fixed)")
+        print("no blow-up: the run reached t = 0.35 s")
     except dem.SimulationError as exc:
         p = exc.partial
         print(str(exc).split(";")[0])

@@ -30,7 +30,7 @@ def main() -> None:
     total = fit + solve + mc
     print(f"fit two auto-order surfaces: {fit * 1e3:8.1f} ms")
     print(f"desirability multistart:     {solve * 1e3:8.1f} ms")
-    print(f"uncertainty, 2000 draws:     {mc * 1e3:8.1f} ms (desirability, as the protocol runs it)")
+    print(f"uncertainty, 2000 draws:     {mc * 1e3:8.1f} ms (desirability draws, as protocol)")
     print(f"  least-squares draws:       {ls * 1e3:8.1f} ms (ratio {ls / mc:.2f})")
     print(f"share of one sample: fit {fit / total:.0%}, solve {solve / total:.0%}, uncertainty {mc / total:.0%}")
 

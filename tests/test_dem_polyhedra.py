@@ -227,6 +227,45 @@ def test_face_to_face_contact_point_is_the_centre_of_the_common_area():
     assert_allclose(res2["point"][:2], [(0.005 - 0.0018 + 0.0045) / 2, 0.0], atol=1e-9)
 
 
+def test_patch_centroid_of_a_thin_patch_far_from_the_origin_is_exact():
+    """The contact patch is projected in world coordinates (0.2 m) and can be a sliver a
+    few tenths of a millimetre long: the shoelace sums about the origin cancelled to their
+    last digits and put its centroid 0.46 mm off for this 0.3 mm triangle (centimetres
+    in the funnel). The sums now run about the vertices' mean."""
+    from fractions import Fraction
+
+    from dem.engine._convex import centroid2d
+
+    P = np.array([[0.19, 0.17], [0.19 + 3e-4, 0.17 + 1e-5], [0.19 + 1.5e-4, 0.17 + 5e-6 + 1e-12]])
+    q = [(Fraction(x), Fraction(y)) for x, y in P]
+    a = cx = cy = Fraction(0)
+    for (x0, y0), (x1, y1) in zip(q, q[1:] + q[:1]):
+        c = x0 * y1 - x1 * y0
+        a, cx, cy = a + c, cx + (x0 + x1) * c, cy + (y0 + y1) * c
+    gx, gy, ok = centroid2d(P, 3)
+    assert ok
+    assert_allclose([gx, gy], [float(cx / (3 * a)), float(cy / (3 * a))], rtol=0, atol=1e-9)
+
+
+def test_kernel_pair_contact_point_of_the_funnel_blow_up_lies_on_both_kernels():
+    """Kernels 636 and 617 of ``benchmarks/funnel_blowup.py`` at t = 0.289045 s (the quick
+    kernel): the patch centroid was 55 mm from both centres, and its torque spun both to
+    15000 rad/s within five steps. The point must lie within both bounding spheres."""
+    import graincal
+
+    k = graincal.maize_kernel(1.5e-3, tolerance=0.5e-3, rounding_radius=0.6e-3)
+    xa = [-0.0011340455623028488, 0.004751597248272078, 0.18799105487300474]
+    qa = [-0.0755918857781017, -0.9744953391772738, 0.06330064066398829, 0.20158801952945812]
+    xb = [-0.0031932885420300977, -0.0022066385928482595, 0.19042474940986648]
+    qb = [0.7533537164413703, 0.1293737821662093, 0.41366968288991396, -0.4945684946190405]
+    res = contact(k, xa, qa, k, xb, qb)
+    assert res["code"] == CONTACT
+    assert 0 < res["overlap"] < 1e-4
+    reach = k.bounding_radius
+    assert np.linalg.norm(res["point"] - np.array(xa)) <= reach
+    assert np.linalg.norm(res["point"] - np.array(xb)) <= reach
+
+
 def test_sphere_cores_reproduce_the_sphere_contact():
     s1, s2 = dem.Sphere(0.002, "m"), dem.Sphere(0.003, "m")
     res = contact(s1, [0, 0, 0], [1, 0, 0, 0], s2, [0.0049, 0, 0], [1, 0, 0, 0])
@@ -395,3 +434,46 @@ def test_sphere_on_a_free_cube_rebounds_with_the_restitution():
     assert_allclose(v[1, 2] - v[0, 2], e * v0, rtol=2e-3)
     assert_allclose((m[:, None] * v).sum(0), [0, 0, -m[1] * v0], atol=1e-9 * m[1] * v0)
     assert_allclose(ds.angular_velocity.values[-1], 0.0, atol=1e-9)
+
+
+def test_a_pair_whose_bounding_spheres_part_forgets_its_gap_bound():
+    """The polyhedra's force pass keeps, for a pair found apart, a lower bound of its gap and
+    the distance closed since (the last two history columns), and skips the pair until that
+    distance reaches the bound. The distance is only counted while the bounding spheres
+    overlap, so the bound must not outlive them: kept through steps with the spheres apart,
+    it would hide a contact that came back sooner. A pair still overlapping keeps it."""
+    from dem.engine._loop import _touching_s
+    from dem.engine._polyforces import N_WARM
+
+    pos = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.004, 0.0, 0.0]])
+    radius = np.full(3, 0.003)
+    row_i = np.array([0, 0])
+    col = np.array([1, 2])                # pair 0: spheres apart; pair 1: spheres overlap
+    hist = np.zeros((2, 9 + N_WARM))
+    hist[:, -2] = 1.5e-3                  # gap bound [m]
+    hist[:, -1] = 2e-4                    # distance closed since [m]
+    pcontact = np.zeros(2, np.int8)       # both found apart by the last force pass
+    _touching_s(pos, radius, row_i, col, hist, pcontact)
+    assert not hist[0].any() and pcontact[0] == 0
+    assert hist[1, -2] == 1.5e-3 and hist[1, -1] == 2e-4 and pcontact[1] == 1
+
+
+def test_the_engine_cache_is_emptied_when_a_source_changes(tmp_path, monkeypatch):
+    """Numba's cache checks only the file of the function it compiled, not those it
+    inlined, so the engine stamps its cache with a hash of all its sources."""
+    from dem.engine import _drop_stale_cache
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    (tmp_path / "_convex.py").write_text("x = 1\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    old = cache / "_loop.run-1.py311.nbi"
+    old.write_text("built against x = 1")
+    _drop_stale_cache(tmp_path)                     # no stamp yet: emptied, then stamped
+    assert not old.exists()
+    old.write_text("built against x = 1")
+    _drop_stale_cache(tmp_path)                     # same sources: kept
+    assert old.exists()
+    (tmp_path / "_convex.py").write_text("x = 2\n")
+    _drop_stale_cache(tmp_path)                     # an inlined callee changed: emptied
+    assert not old.exists()

@@ -2,8 +2,48 @@
 
 The compiled kernels live in private modules (``_geometry``, ``_laws``,
 ``_neighbors``, ``_loop``); :class:`NumbaBackend` is the thin Python side.
+
+Numba's on-disk cache (``cache=True``) checks only the source file of the
+function it compiled, not those of the functions it inlined: after an edit of
+``_convex.py`` the cached force loops of ``_loop.py`` would keep the old
+contact geometry. So the cache is stamped with a hash of all the engine's
+sources and emptied when they change (:func:`_drop_stale_cache`).
 """
 
-from dem.engine.backend import NumbaBackend
+import hashlib
+import os
+from pathlib import Path
+
+
+def _drop_stale_cache(here: Path | None = None) -> None:
+    """Remove the Numba cache files of package folder ``here`` (default: this one) when
+    any of its sources has changed since the cache was stamped."""
+    if os.environ.get("NUMBA_CACHE_DIR"):  # a cache elsewhere: the user's to manage
+        return
+    here = Path(__file__).resolve().parent if here is None else Path(here)
+    cache = here / "__pycache__"
+    digest = hashlib.sha256()
+    for src in sorted(here.glob("*.py")):
+        digest.update(src.name.encode())
+        digest.update(src.read_bytes())
+    stamp = cache / "numba_sources.sha256"
+    want = digest.hexdigest()
+    try:
+        if stamp.read_text() == want:
+            return
+    except OSError:
+        pass
+    try:
+        cache.mkdir(exist_ok=True)
+        for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
+            f.unlink(missing_ok=True)
+        stamp.write_text(want)
+    except OSError:  # a read-only install: Numba then compiles without its cache
+        pass
+
+
+_drop_stale_cache()
+
+from dem.engine.backend import NumbaBackend  # noqa: E402
 
 __all__ = ["NumbaBackend"]

@@ -590,37 +590,47 @@ def clip_convex(P, np_, Q, nq, tmp, out):
 def centroid2d(P, n):
     """Area centroid of polygon P[:n]; the mean of its vertices if it has no area.
 
+    The shoelace sums run about the vertices' mean: the plane coordinates are world
+    coordinates (tenths of a metre) and a patch is a fraction of a millimetre, so
+    about the origin the products cancel to the last digits and the centroid of a
+    thin patch could land centimetres away (a torque lever far outside both bodies,
+    the funnel blow-up of ``benchmarks/funnel_blowup.py``). The result is kept in
+    the polygon's bounding box, where the centroid of a convex polygon lies.
+
     Returns (x, y, ok) with ok False for an empty polygon.
     """
     if n == 0:
         return 0.0, 0.0, False
-    a = 0.0
-    cx = 0.0
-    cy = 0.0
     mx = 0.0
     my = 0.0
     for i in range(n):
-        x0, y0 = P[i, 0], P[i, 1]
-        x1, y1 = P[(i + 1) % n, 0], P[(i + 1) % n, 1]
+        mx += P[i, 0]
+        my += P[i, 1]
+    mx /= n
+    my /= n
+    a = 0.0
+    cx = 0.0
+    cy = 0.0
+    for i in range(n):
+        x0, y0 = P[i, 0] - mx, P[i, 1] - my
+        x1, y1 = P[(i + 1) % n, 0] - mx, P[(i + 1) % n, 1] - my
         c = x0 * y1 - x1 * y0
         a += c
         cx += (x0 + x1) * c
         cy += (y0 + y1) * c
-        mx += x0
-        my += y0
     span = 0.0
-    for i in range(n):
-        span = max(span, abs(P[i, 0] - mx / n) + abs(P[i, 1] - my / n))
-    if abs(a) > 1e-9 * span * span and a != 0.0:
-        return cx / (3.0 * a), cy / (3.0 * a), True
-    # a segment or a point: its middle
     x_lo = x_hi = P[0, 0]
     y_lo = y_hi = P[0, 1]
-    for i in range(1, n):
+    for i in range(n):
+        span = max(span, abs(P[i, 0] - mx) + abs(P[i, 1] - my))
         x_lo = min(x_lo, P[i, 0])
         x_hi = max(x_hi, P[i, 0])
         y_lo = min(y_lo, P[i, 1])
         y_hi = max(y_hi, P[i, 1])
+    if abs(a) > 1e-9 * span * span and a != 0.0:
+        return (min(max(mx + cx / (3.0 * a), x_lo), x_hi),
+                min(max(my + cy / (3.0 * a), y_lo), y_hi), True)
+    # a segment or a point: its middle
     return 0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi), True
 
 

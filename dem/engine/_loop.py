@@ -95,7 +95,17 @@ WITH_ROLLING = True  # compile-time switch, overridden per kernel variant
 def _touching(pos, radius, row_i, col, hist, pcontact):
     """Pass 1 over the half list, pair by pair (balanced across threads): flag the pairs
     that touch (``pcontact[k]`` = 1) and forget the history of those whose contact just
-    ended."""
+    ended.
+
+    A pair whose bounding spheres are apart is forgotten whatever ``pcontact`` says:
+    the polyhedra's force pass sets ``pcontact`` to 0 for a pair it found apart, and
+    keeps a lower bound of its gap (the last two columns) with the distance closed
+    since. That distance is only counted while the pair is examined, so a bound kept
+    through steps in which the spheres were apart would be stale, and a contact could
+    be skipped until the bodies were deep inside each other (the funnel blow-up of
+    ``benchmarks/funnel_blowup.py``). Sphere histories are zero there already.
+    """
+    last = hist.shape[1] - 1
     for k in nb.prange(col.shape[0]):
         i = row_i[k]
         j = col[k]
@@ -105,7 +115,8 @@ def _touching(pos, radius, row_i, col, hist, pcontact):
         d2 = rx * rx + ry * ry + rz * rz
         rsum = radius[i] + radius[j]
         touch = d2 < rsum * rsum and d2 > 0.0
-        if pcontact[k] != touch:
+        if pcontact[k] != touch or (not touch and last >= 1 and (
+                hist[k, last] != 0.0 or hist[k, last - 1] != 0.0)):
             pcontact[k] = touch
             if not touch:
                 for h in range(hist.shape[1]):
