@@ -101,7 +101,8 @@ class RigFunnelTest:
 
     def __call__(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
         """Run the point; a run that blows up even at half the step fraction (the
-        evaluators' own retry: the open funnel blow-up of ``benchmarks/funnel_blowup.py``)
+        evaluators' own retry; the blow-up of ``benchmarks/funnel_blowup.py``, now fixed, hit
+        11 of the 26 identification runs)
         is run once more from another seed (another random fill, an equally valid sample of
         the same point), and its attrs say so (``reseeded_from``)."""
         setup, rest = self.rig_for(point)

@@ -95,9 +95,9 @@ def _run_with_retry(scene, rig, setup: CalibrationSetup, point, seed: int, backe
     Returns (run, message): the message says what blew up and that the run was
     repeated ("" when it was not). A second blow-up raises the engine's
     :class:`dem.SimulationError`, which the campaign records as a failed run.
-    (Measured on the quick preset's main job: 6 of 21 funnel runs blew up in
-    the dense bed of flat polyhedra, and the repeat rescued 3 of them; see
-    ``benchmarks/funnel_blowup.py``.)
+    (Before the contact-point fix of ``benchmarks/funnel_blowup.py``, 6 of 21
+    funnel runs of the quick preset's main job blew up, and the repeat rescued 3
+    of them; the retry stays as the guard against what is left.)
     """
     frac = setup.safe_fraction(point)
     try:
