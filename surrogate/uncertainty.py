@@ -107,7 +107,7 @@ def _err(name: str, constraint: str, value: object) -> ValueError:
 
 def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
                          goals: list[Target], y_ranges: list[tuple[float, float]],
-                         t: np.ndarray, *, chunk: int = 256) -> np.ndarray:
+                         t: np.ndarray, *, chunk: int = 1024) -> np.ndarray:
     """Coded desirability optimum of each draw, by a coarse grid and local refinement.
 
     ``betas[j]`` is (n, p_j) (the coefficients of response j in every draw) and
@@ -117,8 +117,8 @@ def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
     The objective is that of :func:`surrogate.solve_desirability`: -D where
     D > 0, else the summed normalised violation of the limits. A grid of about
     4000 points finds the best region of every draw at once (global, as the
-    multistart solve is); 16 rounds of a 5-point-per-factor grid at half the
-    spacing each round then refine it, to 1e-5 of the coded range.
+    multistart solve is); Nelder-Mead, run on all draws at once with the restarts
+    of the multistart solve, then refines it to 1e-8 of the coded range.
     """
     k = box.shape[0]
     n = t.shape[0]
@@ -157,21 +157,96 @@ def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
         rows = np.arange(s0, min(n, s0 + chunk))
         f = objective([(X @ b[rows].T).T for X, b in zip(X0, betas)], rows)
         best[rows] = coarse[np.argmin(f, axis=1)]
-    h = (box[:, 1] - box[:, 0]) / (m - 1)
-    offsets = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, 5)] * k, indexing="ij"),
-                       axis=-1).reshape(-1, k)
-    for _ in range(16):
-        for s0 in range(0, n, chunk):
-            rows = np.arange(s0, min(n, s0 + chunk))
-            pts = np.clip(best[rows, None, :] + offsets[None, :, :] * h,
-                          box[:, 0], box[:, 1])                      # (rows, 5^k, k)
-            flat = pts.reshape(-1, k)
-            pred = [np.einsum("rpt,rt->rp", model_matrix(flat, P).reshape(len(rows), -1, len(b[0])),
-                              b[rows]) for P, b in zip(powers, betas)]
-            f = objective(pred, rows)
-            best[rows] = pts[np.arange(len(rows)), np.argmin(f, axis=1)]
-        h = h / 2.0
+    # Nelder-Mead on every draw at once (the local search of solve_desirability, whose
+    # simplex follows a ridge that runs obliquely to the axes, such as the kink of a
+    # Target the optimum sits on: a fixed-pattern search stalls there), restarted from
+    # its result with a fresh simplex of 10% of the box until it stops improving.
+    width = box[:, 1] - box[:, 0]
+    lo_box, hi_box = box[:, 0], box[:, 1]
+
+    def f_at(pts: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        # pts: (len(rows), q, k) -> objective (len(rows), q)
+        flat = pts.reshape(-1, k)
+        pred = [np.einsum("rpt,rt->rp", model_matrix(flat, P).reshape(len(rows), -1, len(b[0])),
+                          b[rows]) for P, b in zip(powers, betas)]
+        return objective(pred, rows)
+
+    f_best = np.empty(n)
+    for s0 in range(0, n, chunk):
+        rows = np.arange(s0, min(n, s0 + chunk))
+        f_best[rows] = f_at(best[rows][:, None, :], rows)[:, 0]
+    todo = np.arange(n)
+    for _restart in range(6):  # only the draws that the last round improved start again
+        improved_rows = []
+        for s0 in range(0, todo.size, chunk):
+            rows = todo[s0:s0 + chunk]
+            x = best[rows]
+            step = np.where(x + 0.1 * width > hi_box, -0.1, 0.1) * width       # (r, k)
+            S = np.concatenate([x[:, None, :], x[:, None, :] + np.eye(k)[None] * step[:, None, :]],
+                               axis=1)
+            S = np.clip(S, lo_box, hi_box)
+            F = f_at(S, rows)
+            _nelder_mead(S, F, lambda pts, rows=rows: f_at(pts, rows), lo_box, hi_box, 200 * k,
+                         1e-8 * width.max())
+            o = np.argmin(F, axis=1)
+            f_new = F[np.arange(len(rows)), o]
+            better = f_new < f_best[rows] - 1e-12
+            best[rows[better]] = S[np.arange(len(rows))[better], o[better]]
+            f_best[rows[better]] = f_new[better]
+            improved_rows.append(rows[better])
+        todo = np.concatenate(improved_rows)
+        if todo.size == 0:
+            break
     return best
+
+
+def _nelder_mead(S: np.ndarray, F: np.ndarray, f, lo: np.ndarray, hi: np.ndarray,
+                 iterations: int, xtol: float) -> None:
+    """Nelder-Mead (reflection 1, expansion 2, contraction and shrink 1/2) on many
+    problems at once, in place: ``S`` (r, k+1, k) simplices and ``F`` (r, k+1) their
+    values; ``f`` maps (r, q, k) points to (r, q) values; points are clipped to
+    [lo, hi], as SciPy's bounded Nelder-Mead does. A problem stops moving once its
+    simplex is within ``xtol`` in every coordinate."""
+    r = S.shape[0]
+    idx = np.arange(r)
+    for _ in range(iterations):
+        order = np.argsort(F, axis=1)
+        S[:] = np.take_along_axis(S, order[:, :, None], axis=1)
+        F[:] = np.take_along_axis(F, order, axis=1)
+        active = (np.abs(S - S[:, :1]).max(axis=(1, 2)) > xtol)
+        if not active.any():
+            return
+        c = S[:, :-1].mean(axis=1)
+        worst = S[:, -1]
+        xr = np.clip(2.0 * c - worst, lo, hi)
+        xe = np.clip(3.0 * c - 2.0 * worst, lo, hi)
+        xo = np.clip(1.5 * c - 0.5 * worst, lo, hi)
+        xi = np.clip(0.5 * (c + worst), lo, hi)
+        fr, fe, fo, fi = f(np.stack([xr, xe, xo, xi], axis=1)).T
+        f0, fs, fw = F[:, 0], F[:, -2], F[:, -1]
+        new_x = worst.copy()
+        new_f = fw.copy()
+        expand = fr < f0
+        take_e = expand & (fe < fr)
+        new_x[take_e], new_f[take_e] = xe[take_e], fe[take_e]
+        take_r = (expand & ~take_e) | ((fr >= f0) & (fr < fs))
+        new_x[take_r], new_f[take_r] = xr[take_r], fr[take_r]
+        outside = (fr >= fs) & (fr < fw)
+        ok_o = outside & (fo <= fr)
+        new_x[ok_o], new_f[ok_o] = xo[ok_o], fo[ok_o]
+        inside = fr >= fw
+        ok_i = inside & (fi < fw)
+        new_x[ok_i], new_f[ok_i] = xi[ok_i], fi[ok_i]
+        shrink = (outside & ~ok_o) | (inside & ~ok_i)
+        keep = active & ~shrink
+        S[idx[keep], -1] = new_x[keep]
+        F[idx[keep], -1] = new_f[keep]
+        sh = np.flatnonzero(active & shrink)
+        if sh.size:  # evaluated for every problem (f takes them all), kept where shrinking
+            Sh = np.clip(S[:, :1] + 0.5 * (S[:, 1:] - S[:, :1]), lo, hi)
+            Fh = f(Sh)
+            S[sh, 1:] = Sh[sh]
+            F[sh, 1:] = Fh[sh]
 
 
 def calibration_uncertainty(
@@ -216,9 +291,9 @@ def calibration_uncertainty(
         every draw maximises the desirability, its ``Target`` values drawn from
         ``targets``, instead of solving weighted least squares, so that the
         interval is that of the desirability estimator; the draws' solver is a
-        grid refined to 1e-5 of the coded range. Where the targets can all be
-        met both give the same solutions; where one cannot, only this keeps the
-        value inside its interval.
+        grid and a Nelder-Mead polish, run on all draws at once. Where the
+        targets can all be met both give the same solutions; where one
+        cannot, only this keeps the value inside its interval.
     """
     if not surfaces or any(not hasattr(s, "coef_") for s in surfaces.values()):
         raise _err("surfaces", "a non-empty dict of fitted ResponseSurface", surfaces)

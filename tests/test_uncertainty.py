@@ -134,3 +134,25 @@ def test_goals_must_be_a_target_per_target():
         calibration_uncertainty(s, targets, goals={"y1": Target(12.0)})
     with pytest.raises(ValueError, match="'goals' parameter of calibration_uncertainty"):
         calibration_uncertainty(s, targets, goals={"y1": Target(12.0), "y2": Maximize()})
+
+
+def test_desirability_draws_follow_an_oblique_ridge():
+    """y1 = 5 - 3 (a - 0.3)^2 - 3 (b - 0.2)^2 cannot reach its target 7, so the optimum is the
+    point of the kink y2 = a + 0.37 b + 2 = t2 closest to (0.3, 0.2): a ridge oblique to the
+    axes, on which a fixed-pattern grid search had stalled 0.03 off (coded)."""
+    space = [doe.Factor("a", -1.0, 1.0), doe.Factor("b", -1.0, 1.0)]
+    ds = doe.full_factorial(space, levels=5)
+    a, b = ds["a"].values, ds["b"].values
+    ds["y1"] = ("run", 5 - 3 * (a - 0.3) ** 2 - 3 * (b - 0.2) ** 2, {"role": "response"})
+    ds["y2"] = ("run", 2 + a + 0.37 * b, {"role": "response"})
+    s = {"y1": ResponseSurface(order="quadratic").fit(ds, "y1"),
+         "y2": ResponseSurface(order="linear").fit(ds, "y2")}
+    n, p = np.array([1.0, 0.37]), np.array([0.3, 0.2])
+    for t2 in (1.8, 2.0):
+        targets = {"y1": (7.0, 0.1), "y2": (t2, 0.01)}
+        goals = {k: Target(m) for k, (m, _) in targets.items()}
+        exact = p - (n @ p - (t2 - 2)) / (n @ n) * n
+        u = calibration_uncertainty(s, targets, n_draws=20, seed=0, goals=goals)
+        assert [u.value["a"], u.value["b"]] == pytest.approx(exact, abs=1e-4)
+        sol = solve_desirability(s, goals)
+        assert [sol.params["a"], sol.params["b"]] == pytest.approx(exact, abs=1e-4)
