@@ -101,23 +101,29 @@ class Target:
         return replace(self, low=lo, high=hi)
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
-        y = np.asarray(y, dtype=float)
-        lo, hi, t = self.low, self.high, self.value
-        d = np.zeros_like(y)
-        below = (y >= lo) & (y <= t)
-        above = (y > t) & (y <= hi)
-        if t > lo:
-            d[below] = ((y[below] - lo) / (t - lo)) ** self.weight
-        else:
-            d[y == t] = 1.0
-        if hi > t:
-            d[above] = ((hi - y[above]) / (hi - t)) ** self.weight
-        return d
+        return target_desirability(y, self.low, self.value, self.high, self.weight)
 
     def violation(self, y: np.ndarray) -> np.ndarray:
         """Normalised distance outside [low, high] (0 inside)."""
-        span = self.high - self.low
-        return (np.maximum(self.low - y, 0) + np.maximum(y - self.high, 0)) / span
+        return limit_violation(y, self.low, self.high)
+
+
+def target_desirability(y, low, value, high, weight: float = 1.0) -> np.ndarray:
+    """d of a :class:`Target`: ((y - low) / (value - low))^weight up to ``value``,
+    ((high - y) / (high - value))^weight above it, 0 outside [low, high]. The limits
+    and the value broadcast against ``y`` (one target per row, for instance)."""
+    y = np.asarray(y, dtype=float)
+    lo, t, hi = (np.asarray(v, dtype=float) for v in (low, value, high))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(t > lo, (y - lo) / (t - lo), np.where(y == t, 1.0, 0.0))
+        down = np.where(hi > t, (hi - y) / (hi - t), np.where(y == t, 1.0, 0.0))
+    d = np.where((y >= lo) & (y <= t), up, np.where((y > t) & (y <= hi), down, 0.0))
+    return np.clip(d, 0.0, 1.0) ** weight
+
+
+def limit_violation(y, low, high) -> np.ndarray:
+    """Distance of ``y`` outside [low, high] over the range's width (0 inside); broadcasts."""
+    return (np.maximum(low - y, 0) + np.maximum(y - high, 0)) / (high - low)
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ import xarray as xr
 from scipy.optimize import least_squares
 
 from ._terms import model_matrix, model_matrix_jacobian
-from .desirability import Target
+from .desirability import Target, limit_violation, target_desirability
 from .response_surface import ResponseSurface
 
 __all__ = ["CalibrationUncertainty", "calibration_uncertainty"]
@@ -140,15 +140,10 @@ def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
         for j, g in enumerate(goals):
             y = pred[j]
             lo, hi, tv = lo_[j][rows, None], hi_[j][rows, None], t[rows, j][:, None]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                up = np.where(tv > lo, (y - lo) / (tv - lo), np.where(y == tv, 1.0, 0.0))
-                down = np.where(hi > tv, (hi - y) / (hi - tv), np.where(y == tv, 1.0, 0.0))
-            d = np.where((y >= lo) & (y <= tv), up, np.where((y > tv) & (y <= hi), down, 0.0))
-            d = np.clip(d, 0.0, 1.0) ** g.weight
+            d = target_desirability(y, lo, tv, hi, g.weight)
             alive &= d > 0
-            with np.errstate(divide="ignore"):
-                logd += r[j] * np.log(np.where(d > 0, d, 1.0))
-            viol += (np.maximum(lo - y, 0) + np.maximum(y - hi, 0)) / (hi - lo)
+            logd += r[j] * np.log(np.where(d > 0, d, 1.0))
+            viol += limit_violation(y, lo, hi)
         D = np.exp(logd / r.sum())
         return np.where(alive, -D, viol + 1e-12)
 
