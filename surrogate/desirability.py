@@ -101,14 +101,14 @@ class Target:
         return replace(self, low=lo, high=hi)
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
-        return target_desirability(y, self.low, self.value, self.high, self.weight)
+        return _target_desirability(y, self.low, self.value, self.high, self.weight)
 
     def violation(self, y: np.ndarray) -> np.ndarray:
         """Normalised distance outside [low, high] (0 inside)."""
-        return limit_violation(y, self.low, self.high)
+        return _limit_violation(y, self.low, self.high)
 
 
-def target_desirability(y, low, value, high, weight: float = 1.0) -> np.ndarray:
+def _target_desirability(y, low, value, high, weight: float = 1.0) -> np.ndarray:
     """d of a :class:`Target`: ((y - low) / (value - low))^weight up to ``value``,
     ((high - y) / (high - value))^weight above it, 0 outside [low, high]. The limits
     and the value broadcast against ``y`` (one target per row, for instance)."""
@@ -121,7 +121,7 @@ def target_desirability(y, low, value, high, weight: float = 1.0) -> np.ndarray:
     return np.clip(d, 0.0, 1.0) ** weight
 
 
-def limit_violation(y, low, high) -> np.ndarray:
+def _limit_violation(y, low, high) -> np.ndarray:
     """Distance of ``y`` outside [low, high] over the range's width (0 inside); broadcasts."""
     return (np.maximum(low - y, 0) + np.maximum(y - high, 0)) / (high - low)
 

@@ -34,7 +34,7 @@ import xarray as xr
 from scipy.optimize import least_squares
 
 from ._terms import model_matrix, model_matrix_jacobian
-from .desirability import Target, limit_violation, target_desirability
+from .desirability import Target, _limit_violation, _target_desirability
 from .response_surface import ResponseSurface
 
 __all__ = ["CalibrationUncertainty", "calibration_uncertainty"]
@@ -140,10 +140,10 @@ def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
         for j, g in enumerate(goals):
             y = pred[j]
             lo, hi, tv = lo_[j][rows, None], hi_[j][rows, None], t[rows, j][:, None]
-            d = target_desirability(y, lo, tv, hi, g.weight)
+            d = _target_desirability(y, lo, tv, hi, g.weight)
             alive &= d > 0
             logd += r[j] * np.log(np.where(d > 0, d, 1.0))
-            viol += limit_violation(y, lo, hi)
+            viol += _limit_violation(y, lo, hi)
         D = np.exp(logd / r.sum())
         return np.where(alive, -D, viol + 1e-12)
 
