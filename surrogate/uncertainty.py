@@ -148,10 +148,13 @@ def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
         return np.where(alive, -D, viol + 1e-12)
 
     best = np.empty((n, k))
+    f_best = np.empty(n)
     for s0 in range(0, n, chunk):
         rows = np.arange(s0, min(n, s0 + chunk))
         f = objective([(X @ b[rows].T).T for X, b in zip(X0, betas)], rows)
-        best[rows] = coarse[np.argmin(f, axis=1)]
+        pick = np.argmin(f, axis=1)
+        best[rows] = coarse[pick]
+        f_best[rows] = f[np.arange(len(rows)), pick]
     # Nelder-Mead on every draw at once (the local search of solve_desirability, whose
     # simplex follows a ridge that runs obliquely to the axes, such as the kink of a
     # Target the optimum sits on: a fixed-pattern search stalls there), restarted from
@@ -166,10 +169,6 @@ def _desirability_optima(box: np.ndarray, powers: list, betas: list[np.ndarray],
                           b[rows]) for P, b in zip(powers, betas)]
         return objective(pred, rows)
 
-    f_best = np.empty(n)
-    for s0 in range(0, n, chunk):
-        rows = np.arange(s0, min(n, s0 + chunk))
-        f_best[rows] = f_at(best[rows][:, None, :], rows)[:, 0]
     todo = np.arange(n)
     for _restart in range(6):  # only the draws that the last round improved start again
         improved_rows = []
