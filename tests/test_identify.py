@@ -318,3 +318,28 @@ def test_identify_refuses_a_nan_target_and_bad_draws():
         identify_rig(_campaign(), t, n_draws=5)
     with pytest.raises(ValueError, match="'n_draws' parameter"):
         identify_rig(_campaign(), _targets(0.0), n_draws=1)
+
+
+def test_a_run_that_blows_up_is_reseeded_once_and_says_so():
+    """`graincal.twin.reseeding`, the retry of the identification and library evaluators:
+    a blow-up reruns the point from another seed, once, and a second blow-up is raised."""
+    import dem
+    from graincal.twin import reseeding
+
+    seeds = []
+
+    def flaky(seed):
+        seeds.append(seed)
+        if len(seeds) == 1:
+            raise dem.SimulationError("The run blew up at step 7; details")
+        return xr.Dataset(attrs={"seed": seed})
+
+    out = reseeding(flaky, 3)
+    assert len(seeds) == 2 and seeds[1] != 3 and out.attrs["seed"] == seeds[1]
+    assert out.attrs["reseeded_from"] == "seed 3: The run blew up at step 7"
+
+    def broken(seed):
+        raise dem.SimulationError("blew up again")
+
+    with pytest.raises(dem.SimulationError, match="blew up again"):
+        reseeding(broken, 3)
