@@ -38,7 +38,7 @@ from . import (_engine_cache, data, diagnosis, diagnosis_report, experiments, id
 from ._netcdf import save_netcdf
 from .calibrated import calibrated_values, read_calibrated
 from .effects import EFFECTS
-from .setup import maize_setup
+from .setup import get_preset, maize_setup
 
 __all__ = ["main", "build_parser"]
 
@@ -352,6 +352,7 @@ def _identify_rig(args: argparse.Namespace) -> int:
         raise ValueError("The '--hold-cone' option of identify-rig shapes the simulated "
                          "campaign: give it with '--simulate' (the shipped campaign varies "
                          "the cone).")
+    get_preset(args.preset)
     sample = preflight.table8_sample(args.samples[0])
     preflight.draws(args.draws, 2, "the uncertainty of the identified dimensions is the spread "
                                    "of at least 2 draws", where="graincal identify-rig")
@@ -371,7 +372,10 @@ def _identify_rig(args: argparse.Namespace) -> int:
             {s: maize_setup(s, args.preset, density=args.density, rig="chosen")
              for s in (1, 2, 3)}, folder, **run_kw)
     else:
-        camp, drops = identify.shipped_campaign("identify"), identify.shipped_campaign("drop")
+        # refit the campaigns behind the rig this preset runs on (its own, else quick's)
+        rig_preset = data.rig_preset(args.preset)
+        camp = identify.shipped_campaign("identify", rig_preset)
+        drops = identify.shipped_campaign("drop", rig_preset)
     ident = identify.identify_rig(camp, identify.paper_targets(8, sample),
                                   n_draws=args.draws, seed=args.seed)
     drop = identify.identify_drop(drops, n_draws=args.draws, seed=args.seed)
@@ -379,8 +383,8 @@ def _identify_rig(args: argparse.Namespace) -> int:
     if not args.no_check:
         if args.simulate:
             chk = identify.rig_check_campaign(setup, folder, ident.values, **run_kw)
-        elif identify.has_shipped_campaign("table6"):
-            chk = identify.shipped_campaign("table6")
+        elif identify.has_shipped_campaign("table6", rig_preset):
+            chk = identify.shipped_campaign("table6", rig_preset)
         else:
             print("  no Table 6 check campaign is shipped; --simulate runs it")
         check = identify.table6_check(chk) if chk is not None else None
@@ -416,23 +420,27 @@ def _identify_rig(args: argparse.Namespace) -> int:
                   f"({int(row['n'])} runs)")
     found = {**{("funnel", k): v for k, v in ident.values.items()},
              **{("drop", k): v for k, v in drop.values.items()}}
-    if data.data_path(data.RIG_FILE).is_file():
-        stored = {("funnel", k): v for k, v in identify.paper_rig("funnel").items()}
-        stored.update({("drop", k): v for k, v in identify.paper_rig("drop").items()})
+    # the rig this model's identification is, or would be, stored as
+    own = args.preset if args.simulate else data.rig_preset(args.preset)
+    rig_file = data.rig_file(own, shipped=False)
+    if data.data_path(rig_file).is_file():
+        stored = {("funnel", k): v for k, v in identify.paper_rig("funnel", own).items()}
+        stored.update({("drop", k): v for k, v in identify.paper_rig("drop", own).items()})
         diff = max(abs(found[k] - v) / max(abs(v), 1e-3) for k, v in stored.items())
-        print("  the stored rig (graincal/data/rig_paper.csv) "
+        print(f"  the stored rig (graincal/data/{rig_file}) "
               + ("is reproduced" if diff < 1e-4 else f"differs by up to {100 * diff:.2f}%")
               + f" (largest relative difference {diff:.1e})")
     else:
-        print("  no rig is stored yet (graincal/data/rig_paper.csv)")
+        print(f"  no rig is stored yet for the preset {own!r} (graincal/data/{rig_file})")
     if args.store:
-        identify.save_paper_rig(Path(str(data.data_path(data.RIG_FILE))), funnel=ident, drop=drop)
+        identify.save_paper_rig(Path(str(data.data_path(rig_file))), funnel=ident, drop=drop,
+                                note=f"identified on the {own!r} preset's model")
         if args.simulate:
             for key, ds in (("identify", camp), ("drop", drops), ("table6", chk)):
                 if ds is not None:
-                    target = Path(str(data.data_path(identify.CAMPAIGN_FILES[key])))
+                    target = Path(str(data.data_path(identify.campaign_file(key, own))))
                     save_netcdf(identify.slim_campaign(ds), target)
-        print("  stored as the paper rig in graincal/data")
+        print(f"  stored as the paper rig of the preset {own!r} in graincal/data/{rig_file}")
     print(f"wrote {report_path}")
     return 0
 

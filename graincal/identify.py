@@ -16,9 +16,10 @@ identification never saw, and :func:`table6_check` tabulates the error.
 the drop rig's height and bin origin from Table 1's bin numbers at Table 5's
 restitutions.
 
-The identified rig is stored in ``graincal/data/rig_paper.csv``
-(:func:`graincal.data.paper_rig`, also importable from here);
-:func:`graincal.maize_setup` uses it by default (``rig="paper"``), and
+The identified rig is stored in ``graincal/data/rig_paper.csv`` (identified on the
+``quick`` preset's model) and ``rig_paper_<preset>.csv`` (on another preset's model;
+:func:`graincal.data.paper_rig`, also importable from here); :func:`graincal.maize_setup`
+uses the one of its preset, else ``quick``'s, by default (``rig="paper"``), and
 ``rig="chosen"`` keeps the hand-chosen dimensions of ``graincal/data/rigs.md``.
 """
 
@@ -54,7 +55,8 @@ __all__ = ["RIG_FACTORS", "DEFAULT_FIXED", "LEAST_WINDOW_PER_KG", "RigFunnelTest
            "identify_rig", "RigIdentification", "rig_check_campaign", "table6_check", "paper_rig",
            "paper_targets", "save_paper_rig", "RigDropTest", "drop_identification_campaign",
            "identify_drop", "DropIdentification", "DROP_HEIGHTS", "identification_report",
-           "shipped_campaign", "has_shipped_campaign", "slim_campaign", "CAMPAIGN_FILES"]
+           "shipped_campaign", "has_shipped_campaign", "slim_campaign", "CAMPAIGN_FILES",
+           "campaign_file"]
 
 #: Dimensions held by default, and why: in our campaign the outlet diameter and the cone
 #: angle move the discharge time together (its surface, on the logarithm, selects the linear
@@ -603,7 +605,8 @@ def save_paper_rig(path: str | os.PathLike, *, funnel: RigIdentification | None 
 
 
 # ---------------------------------------------------------------- shipped campaigns, report
-#: The campaigns behind the stored rig, shipped so that ``graincal identify-rig`` refits them.
+#: The campaigns behind the stored rig identified on the ``quick`` preset, shipped so that
+#: ``graincal identify-rig`` refits them; a preset's own are :func:`campaign_file`.
 CAMPAIGN_FILES = {"identify": "identify_funnel_campaign.nc",
                   "table6": "identify_table6_campaign.nc", "drop": "identify_drop_campaign.nc"}
 _KEEP = ("aor_deg", "aor_deg_std", "discharge_s", "status", "status_reason", "n_kernels",
@@ -618,18 +621,36 @@ def slim_campaign(campaign: xr.Dataset) -> xr.Dataset:
     return campaign[keep]
 
 
-def has_shipped_campaign(which: str) -> bool:
-    """Whether the campaign ``which`` of :data:`CAMPAIGN_FILES` is in ``graincal/data``."""
-    return which in CAMPAIGN_FILES and data.data_path(CAMPAIGN_FILES[which]).is_file()
-
-
-def shipped_campaign(which: str) -> xr.Dataset:
-    """A campaign shipped in ``graincal/data`` (:data:`CAMPAIGN_FILES`: ``"identify"``,
-    ``"table6"`` or ``"drop"``), loaded into memory."""
+def campaign_file(which: str, preset: Any = None) -> str:
+    """The file in ``graincal/data`` of the shipped campaign ``which`` (a key of
+    :data:`CAMPAIGN_FILES`) behind the rig identified on ``preset``'s model: the
+    :data:`CAMPAIGN_FILES` name for ``quick`` or ``None``, else with ``_<preset>`` before
+    ``.nc``."""
     if which not in CAMPAIGN_FILES:
         raise ValueError(f"No shipped campaign is named {which!r}; there are "
                          f"{sorted(CAMPAIGN_FILES)}.")
-    return xr.load_dataset(str(data.data_path(CAMPAIGN_FILES[which])))
+    name = getattr(preset, "name", preset)
+    base = CAMPAIGN_FILES[which]
+    if name in (None, data.RIG_DEFAULT_PRESET):
+        return base
+    return f"{base[:-3]}_{name}.nc"
+
+
+def has_shipped_campaign(which: str, preset: Any = None) -> bool:
+    """Whether the campaign ``which`` of :data:`CAMPAIGN_FILES` identified on ``preset``'s
+    model (:func:`campaign_file`) is in ``graincal/data``."""
+    return which in CAMPAIGN_FILES and data.data_path(campaign_file(which, preset)).is_file()
+
+
+def shipped_campaign(which: str, preset: Any = None) -> xr.Dataset:
+    """A campaign shipped in ``graincal/data`` (:data:`CAMPAIGN_FILES`: ``"identify"``,
+    ``"table6"`` or ``"drop"``) of the rig identified on ``preset``'s model
+    (:func:`campaign_file`; default ``quick``'s), loaded into memory."""
+    file = campaign_file(which, preset)
+    if not data.data_path(file).is_file():
+        raise ValueError(f"No {which!r} campaign is shipped for the preset {preset!r} "
+                         f"(graincal/data/{file}).")
+    return xr.load_dataset(str(data.data_path(file)))
 
 
 def identification_report(ident: RigIdentification, check: tuple[pd.DataFrame, pd.DataFrame]

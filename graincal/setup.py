@@ -26,7 +26,7 @@ from dem.rigs import DropRig, FunnelRig
 from . import data
 from .parameters import CONTACT_TABLE, contact_parameter
 
-__all__ = ["Preset", "PRESETS", "CalibrationSetup", "maize_setup", "maize_kernel",
+__all__ = ["Preset", "PRESETS", "get_preset", "CalibrationSetup", "maize_setup", "maize_kernel",
            "CONTACT_NAMES"]
 
 #: The six contact parameters of the protocol (physics names) and their paper symbols
@@ -163,7 +163,9 @@ PRESETS["fidelity"] = replace(
     law_parameters={"slip_memory": 0.0}, step_fraction_funnel=0.4)
 
 
-def _preset(preset: str | Preset) -> Preset:
+def get_preset(preset: str | Preset) -> Preset:
+    """The :class:`Preset` named ``preset`` in :data:`PRESETS` (a Preset is returned as
+    given); an unknown name is refused with the names there are."""
     if isinstance(preset, Preset):
         return preset
     if preset not in PRESETS:
@@ -377,14 +379,14 @@ def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
         frictions pps = 0.31, pbs = 0.40, its Table 5 restitutions of the
         sample, and mid-range dynamic frictions ppd = 0.25, pbd = 0.35).
     """
-    p = _preset(preset)
+    p = get_preset(preset)
     if rig not in ("paper", "chosen"):
         raise ValueError(f"The 'rig' parameter of maize_setup must be 'paper' or 'chosen'. "
                          f"Got {rig!r} instead.")
     dims: dict[str, float] = {}
     drop_dims: dict[str, float] = {}
     if rig == "paper":
-        dims, drop_dims = data.paper_rig("funnel"), data.paper_rig("drop")
+        dims, drop_dims = data.paper_rig("funnel", p.name), data.paper_rig("drop", p.name)
     props = data.maize_sample(sample, density=density)
     mat = dem.Material(**props.as_material_kwargs())
     steel_row = data.load_table("wall_material")

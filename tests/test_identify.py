@@ -11,7 +11,7 @@ import doe
 from graincal import identify
 from graincal.identify import (RIG_FACTORS, RigFunnelTest, identify_drop, identify_rig, paper_rig,
                                paper_targets, save_paper_rig, table6_check)
-from graincal.setup import maize_setup
+from graincal.setup import PRESETS, maize_setup
 
 TRUE = {"outlet_diameter": 0.0365, "cone_half_angle": 27.0}
 
@@ -250,6 +250,35 @@ def test_stored_rig_round_trips_and_refuses_a_broken_value(tmp_path, monkeypatch
     path.write_text("\n".join(text) + "\n")
     with pytest.raises(ValueError, match="cone_half_angle"):
         paper_rig("funnel")
+
+
+def test_a_preset_runs_on_the_rig_identified_on_its_own_model_else_on_quicks(tmp_path,
+                                                                             monkeypatch):
+    from graincal import data
+
+    assert data.rig_file("fidelity", shipped=False) == "rig_paper_fidelity.csv"
+    assert data.rig_file("quick", shipped=False) == data.rig_file(None) == data.RIG_FILE
+    assert identify.campaign_file("drop", "fidelity") == "identify_drop_campaign_fidelity.nc"
+    assert identify.campaign_file("drop", "quick") == identify.CAMPAIGN_FILES["drop"]
+    quick = maize_setup(2, "quick", rig="paper")
+    ident = identify_rig(_campaign(), _targets(0.0), fixed={}, n_draws=20)
+    drop = identify_drop(_drop_campaign(n=200), _measured(0.25, 0.2), n_draws=5)
+    own = save_paper_rig(tmp_path / "rig_paper_paper.csv", funnel=ident, drop=drop)
+    real = data.data_path
+    monkeypatch.setattr(data, "data_path",
+                        lambda f: own if f == own.name else real(f))
+    assert data.rig_preset("paper") == "paper" and data.rig_preset("quick") == "quick"
+    mine = maize_setup(2, "paper", rig="paper")
+    assert mine.funnel.outlet_diameter == pytest.approx(ident.values["outlet_diameter"],
+                                                        rel=1e-5)
+    assert mine.drop.drop_height == pytest.approx(drop.values["drop_height"], rel=1e-5)
+    # the presets without their own identification keep quick's rig
+    for name in [n for n in PRESETS if data.rig_preset(n) == "quick"]:
+        s = maize_setup(2, name, rig="paper")
+        assert s.funnel.outlet_diameter == quick.funnel.outlet_diameter
+        assert s.drop.drop_height == quick.drop.drop_height
+    with pytest.raises(ValueError, match="No 'drop' campaign is shipped for the preset"):
+        identify.shipped_campaign("drop", "paper")
     with pytest.raises(ValueError, match="'rig' parameter"):
         paper_rig("hopper")
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from importlib.resources import files
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING, Any, Iterable
 
 import numpy as np
 import pandas as pd
@@ -36,12 +36,15 @@ __all__ = [
     "read_table_csv",
     "PARTICLE_DENSITY_SAMPLE2",
     "RIG_FACTORS",
+    "RIG_DEFAULT_PRESET",
     "RIG_FILE",
     "load_table",
     "maize_sample",
     "paper_rig",
     "paper_rsm_design",
     "paper_screening_design",
+    "rig_file",
+    "rig_preset",
 ]
 
 
@@ -344,36 +347,71 @@ RIG_FACTORS: dict[str, tuple[str, float, float, str]] = {
     "cone_half_angle": ("alpha", 24.0, 36.0, "deg"),
 }
 
-#: The file of this folder that stores the identified rig dimensions (:func:`paper_rig`).
+#: The file of this folder that stores the rig dimensions identified on the ``quick``
+#: preset's model, the rig of every preset without its own (:func:`rig_file`).
 RIG_FILE = "rig_paper.csv"
+#: The preset whose model identified :data:`RIG_FILE`.
+RIG_DEFAULT_PRESET = "quick"
 
 #: The identified dimensions of each rig.
 _RIG_DIMS = {"funnel": tuple(RIG_FACTORS), "drop": ("drop_height", "bin_origin")}
 
 
-def paper_rig(rig: str = "funnel") -> dict[str, float]:
-    """The identified dimensions of the paper's ``rig`` (``"funnel"`` or ``"drop"``) stored
-    in ``graincal/data/rig_paper.csv``, as ``{FunnelRig or DropRig field: value}`` [m, deg];
-    ``maize_setup(rig="paper")`` uses them (``graincal.identify`` identifies and writes them)."""
+def _preset_name(preset: Any) -> str | None:
+    name = getattr(preset, "name", preset)
+    if name is not None and not isinstance(name, str):
+        raise ValueError(f"The 'preset' parameter must be a preset name or a graincal.Preset. "
+                         f"Got {preset!r} instead.")
+    return name
+
+
+def rig_file(preset: Any = None, *, shipped: bool = True) -> str:
+    """The file of this folder with the rig dimensions identified on ``preset``'s model
+    (a name or a :class:`graincal.Preset`): ``rig_paper_<preset>.csv``, or
+    :data:`RIG_FILE` for the ``quick`` preset and for ``None``. With ``shipped`` a preset
+    whose own file is not shipped gets :data:`RIG_FILE` (the rig it runs on); without,
+    the name its own file has or would have (where ``identify-rig --store`` writes)."""
+    name = _preset_name(preset)
+    if name in (None, RIG_DEFAULT_PRESET):
+        return RIG_FILE
+    own = f"rig_paper_{name}.csv"
+    if shipped and not data_path(own).is_file():
+        return RIG_FILE
+    return own
+
+
+def rig_preset(preset: Any = None) -> str:
+    """The preset whose model identified the rig that ``preset`` runs on (:func:`rig_file`):
+    ``preset`` itself where its own identification is shipped, else ``"quick"``."""
+    return RIG_DEFAULT_PRESET if rig_file(preset) == RIG_FILE else _preset_name(preset)
+
+
+def paper_rig(rig: str = "funnel", preset: Any = None) -> dict[str, float]:
+    """The identified dimensions of the paper's ``rig`` (``"funnel"`` or ``"drop"``), as
+    ``{FunnelRig or DropRig field: value}`` [m, deg]: those identified on ``preset``'s
+    model where they are shipped, else on the ``quick`` preset's (:func:`rig_file`).
+    ``maize_setup(rig="paper")`` uses them for its preset (``graincal.identify``
+    identifies and writes them)."""
     if rig not in _RIG_DIMS:
         raise ValueError(f"The 'rig' parameter of paper_rig must be one of {list(_RIG_DIMS)}. "
                          f"Got {rig!r} instead.")
-    df = read_table_csv(RIG_FILE)
+    file = rig_file(preset)
+    df = read_table_csv(file)
     if not {"rig", "parameter", "value"} <= set(df.columns):
-        raise ValueError(f"{RIG_FILE} must have the columns 'rig', 'parameter' and 'value'.")
+        raise ValueError(f"{file} must have the columns 'rig', 'parameter' and 'value'.")
     out = {}
     for r, name, v in zip(df["rig"], df["parameter"], df["value"]):
         if r not in _RIG_DIMS or name not in _RIG_DIMS[r]:
-            raise ValueError(f"{RIG_FILE} names {r!r} {name!r}, which is not an identified "
+            raise ValueError(f"{file} names {r!r} {name!r}, which is not an identified "
                              f"dimension ({_RIG_DIMS}).")
         v = float(v)
         if not math.isfinite(v) or (name != "bin_origin" and v <= 0):
-            raise ValueError(f"{RIG_FILE}: {r} {name} = {v!r} is not a "
+            raise ValueError(f"{file}: {r} {name} = {v!r} is not a "
                              f"{'finite' if name == 'bin_origin' else 'positive finite'} "
                              f"number.")
         if r == rig:
             out[name] = v
     missing = [n for n in _RIG_DIMS[rig] if n not in out]
     if missing:
-        raise ValueError(f"{RIG_FILE} lacks the {rig} dimensions {missing}.")
+        raise ValueError(f"{file} lacks the {rig} dimensions {missing}.")
     return out
