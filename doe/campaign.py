@@ -44,9 +44,10 @@ Workers die with the parent
 ---------------------------
 The worker processes of a pool that run_campaign owns end when the process
 that called it dies, also by SIGKILL or SIGTERM: on Linux the kernel kills
-them (``prctl(PR_SET_PDEATHSIG, SIGKILL)``), and on POSIX systems a watchdog
-thread in each worker ends it within half a second of its parent's exit (when
-the worker is handed to another parent). A killed campaign therefore leaves no
+them (``prctl(PR_SET_PDEATHSIG, SIGKILL)``), and a watchdog thread in each
+worker ends it within half a second of its parent's exit (on POSIX systems when
+the worker is handed to another parent, on Windows when a handle to the parent
+process says it has ended). A killed campaign therefore leaves no
 worker running a run whose result nobody will write. Processes that
 ``evaluate`` itself starts (an MPI job, say) are its own to end.
 """
@@ -93,6 +94,9 @@ _MAX_ERROR_CHARS = 4000
 _PR_SET_PDEATHSIG = 1
 #: How often a worker's watchdog thread checks that its parent is alive [s].
 _WATCHDOG_PERIOD_S = 0.5
+#: Windows: the access right to wait on a process, and WaitForSingleObject's "still running".
+_SYNCHRONIZE = 0x00100000
+_WAIT_TIMEOUT = 0x00000102
 #: Exit status of a worker that ends because its parent is gone.
 _ORPHAN_EXIT_STATUS = 70
 #: Exceptions, by class name, with which Dask reports a lost worker or connection.
@@ -141,11 +145,32 @@ def _set_parent_death_signal() -> bool:
         return False
 
 
+def _parent_alive_check(parent_pid: int) -> Callable[[], bool]:
+    """A function that says whether the process ``parent_pid`` (this worker's parent) still
+    runs. On POSIX systems a worker whose parent died is handed to another parent, so its
+    parent id changes. On Windows it does not: there the check holds a handle to the parent
+    (``OpenProcess`` with ``SYNCHRONIZE``, which also keeps its id from being reused) and
+    asks whether that process has ended (``WaitForSingleObject`` with no wait)."""
+    if sys.platform == "win32":
+        try:
+            kernel32 = ctypes.WinDLL("kernel32", use_last_error=True)  # type: ignore[attr-defined]
+            kernel32.OpenProcess.restype = ctypes.c_void_p
+            kernel32.WaitForSingleObject.argtypes = (ctypes.c_void_p, ctypes.c_uint32)
+            handle = kernel32.OpenProcess(_SYNCHRONIZE, False, parent_pid)
+        except (OSError, AttributeError):
+            handle = None
+        if handle:
+            return lambda: kernel32.WaitForSingleObject(handle, 0) == _WAIT_TIMEOUT
+        # no handle (the parent is already gone, or not ours to watch): the id test below
+    return lambda: os.getppid() == parent_pid
+
+
 def _watch_parent(parent_pid: int) -> None:
     """Loop of the watchdog thread: end this process once its parent is gone."""
+    alive = _parent_alive_check(parent_pid)
     while True:
         time.sleep(_WATCHDOG_PERIOD_S)
-        if os.getppid() != parent_pid:
+        if not alive():
             os._exit(_ORPHAN_EXIT_STATUS)
 
 

@@ -244,6 +244,26 @@ def test_the_pool_initializer_ties_workers_to_the_parent_and_runs_the_callers_on
         assert facts["pdeathsig"] == signal.SIGKILL
 
 
+def test_the_watchdogs_parent_check_turns_false_when_the_parent_exits(tmp_path):
+    """The check the watchdog thread polls, in a process whose parent exits under it (no
+    death signal is set here, so only the check can notice)."""
+    ready = tmp_path / "ready"
+    child = ("import os, sys, time; from doe import campaign as c\n"
+             "alive = c._parent_alive_check(os.getppid())\n"
+             f"print('before', alive(), flush=True); open({str(ready)!r}, 'w').close()\n"
+             "sys.stdin.readline()\n"            # returns when the parent has exited
+             "time.sleep(0.2); print('after', alive(), flush=True)\n")
+    middle = ("import os, subprocess, sys, time\n"
+              f"subprocess.Popen([sys.executable, '-c', {child!r}], stdin=subprocess.PIPE)\n"
+              f"while not os.path.exists({str(ready)!r}): time.sleep(0.05)\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS.parent)] + sys.path)}
+    # the child inherits the middle's stdout, so this returns once the child has printed both
+    out = subprocess.run([sys.executable, "-c", middle], capture_output=True, text=True,
+                         timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["before", "True", "after", "False"], out.stdout + out.stderr
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"),
                     reason="PR_SET_PDEATHSIG and /proc are Linux's")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
