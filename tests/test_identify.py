@@ -258,6 +258,8 @@ def test_a_preset_runs_on_the_rig_identified_on_its_own_model_else_on_quicks(tmp
 
     assert data.rig_file("fidelity", shipped=False) == "rig_paper_fidelity.csv"
     assert data.rig_file("quick", shipped=False) == data.rig_file(None) == data.RIG_FILE
+    assert data.rig_file("fidelity+step0.2", shipped=False) == "rig_paper_fidelity.csv"
+    assert data.rig_file("quick+stepwise040") == data.RIG_FILE
     assert identify.campaign_file("drop", "fidelity") == "identify_drop_campaign_fidelity.nc"
     assert identify.campaign_file("drop", "quick") == identify.CAMPAIGN_FILES["drop"]
     quick = maize_setup(2, "quick", rig="paper")

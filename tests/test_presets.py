@@ -4,12 +4,13 @@ measured runs describe it (no DEM runs)."""
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from graincal import data
 from graincal.setup import PRESETS, maize_setup
 
 _SPEC = importlib.util.spec_from_file_location(
@@ -22,13 +23,16 @@ def test_the_fidelity_preset_simulates_the_ablations_stepwise040_funnel():
     """benchmarks/README.md reports the `fidelity` preset's heaps through the ablation's
     `stepwise040` runs: the preset must build the same kernel, materials, laws, law
     parameters, rigs, softening and step (everything but its name and where the funnel load
-    is set)."""
+    is set), on the rig identified on its own model where the ablation's runs use `quick`'s."""
     ours = maize_setup(2, "fidelity")
     theirs = heap_ablation.build_setup("stepwise040")
     a, b = asdict(ours.preset), asdict(theirs.preset)
     differ = {k for k in a if a[k] != b[k]}
     assert differ == {"name", "funnel"}  # stepwise040 sets the load on the rig instead
-    assert ours.funnel == theirs.funnel and ours.drop == theirs.drop
+    own = {r: data.paper_rig(r, "fidelity") for r in ("funnel", "drop")}
+    assert ours.funnel == replace(theirs.funnel, **own["funnel"])
+    assert ours.drop == replace(theirs.drop, **own["drop"])
+    assert theirs.funnel.outlet_diameter == data.paper_rig("funnel", "quick")["outlet_diameter"]
     assert ours.material == theirs.material and ours.wall == theirs.wall
     assert ours.fixed == theirs.fixed and ours.contact_laws == theirs.contact_laws
     assert ours.template.rounding_radius == theirs.template.rounding_radius == 0.22e-3

@@ -358,17 +358,20 @@ _RIG_DIMS = {"funnel": tuple(RIG_FACTORS), "drop": ("drop_height", "bin_origin")
 
 
 def _preset_name(preset: Any) -> str | None:
+    """The name of the preset whose rig ``preset`` runs on: its own, or for a variant named
+    ``<preset>+<change>`` (the benchmarks' convention) its base preset's."""
     name = getattr(preset, "name", preset)
     if name is not None and not isinstance(name, str):
         raise ValueError(f"The 'preset' parameter must be a preset name or a graincal.Preset. "
                          f"Got {preset!r} instead.")
-    return name
+    return None if name is None else name.split("+")[0]
 
 
 def rig_file(preset: Any = None, *, shipped: bool = True) -> str:
     """The file of this folder with the rig dimensions identified on ``preset``'s model
-    (a name or a :class:`graincal.Preset`): ``rig_paper_<preset>.csv``, or
-    :data:`RIG_FILE` for the ``quick`` preset and for ``None``. With ``shipped`` a preset
+    (a name or a :class:`graincal.Preset`; a variant ``<preset>+<change>`` takes its base
+    preset's): ``rig_paper_<preset>.csv``, or :data:`RIG_FILE` for the ``quick`` preset and
+    for ``None``. With ``shipped`` a preset
     whose own file is not shipped gets :data:`RIG_FILE` (the rig it runs on); without,
     the name its own file has or would have (where ``identify-rig --store`` writes)."""
     name = _preset_name(preset)
