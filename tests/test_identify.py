@@ -360,14 +360,19 @@ def test_identify_drop_refuses_a_missing_run():
 
 
 # ---------------------------------------------------------------- the shipped identification
-def test_identify_rig_cli_refits_the_shipped_campaigns_to_the_stored_rig(tmp_path, capsys):
+@pytest.mark.parametrize("preset", ["quick", "fidelity"])
+def test_identify_rig_cli_refits_the_shipped_campaigns_to_the_stored_rig(tmp_path, capsys,
+                                                                         preset):
+    from graincal import data
     from graincal.cli import main
 
-    rc = main(["identify-rig", "--draws", "10", "--results", str(tmp_path), "--no-check"])
+    rc = main(["identify-rig", "--draws", "10", "--results", str(tmp_path), "--no-check",
+               "--preset", preset])
     out = capsys.readouterr().out
     assert rc == 0, out
-    assert "the stored rig (graincal/data/rig_paper.csv) is reproduced" in out
-    stored = {**paper_rig("funnel"), **paper_rig("drop")}
+    assert data.rig_preset(preset) == preset      # each has its own identification shipped
+    assert f"the stored rig (graincal/data/{data.rig_file(preset)}) is reproduced" in out
+    stored = {**paper_rig("funnel", preset), **paper_rig("drop", preset)}
     for n, (_, lo, hi, _) in RIG_FACTORS.items():
         assert lo <= stored[n] <= hi
     assert 0.10 <= stored["drop_height"] <= 0.40
