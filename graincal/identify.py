@@ -623,13 +623,13 @@ def slim_campaign(campaign: xr.Dataset) -> xr.Dataset:
 
 def campaign_file(which: str, preset: Any = None) -> str:
     """The file in ``graincal/data`` of the shipped campaign ``which`` (a key of
-    :data:`CAMPAIGN_FILES`) behind the rig identified on ``preset``'s model: the
-    :data:`CAMPAIGN_FILES` name for ``quick`` or ``None``, else with ``_<preset>`` before
-    ``.nc``."""
+    :data:`CAMPAIGN_FILES`) behind the rig identified on ``preset``'s model
+    (:func:`graincal.data.base_preset`): the :data:`CAMPAIGN_FILES` name for ``quick`` or
+    ``None``, else with ``_<preset>`` before ``.nc``."""
     if which not in CAMPAIGN_FILES:
         raise ValueError(f"No shipped campaign is named {which!r}; there are "
                          f"{sorted(CAMPAIGN_FILES)}.")
-    name = getattr(preset, "name", preset)
+    name = data.base_preset(preset)
     base = CAMPAIGN_FILES[which]
     if name in (None, data.RIG_DEFAULT_PRESET):
         return base

@@ -262,6 +262,8 @@ def test_a_preset_runs_on_the_rig_identified_on_its_own_model_else_on_quicks(tmp
     assert data.rig_file("quick+stepwise040") == data.RIG_FILE
     assert identify.campaign_file("drop", "fidelity") == "identify_drop_campaign_fidelity.nc"
     assert identify.campaign_file("drop", "quick") == identify.CAMPAIGN_FILES["drop"]
+    assert identify.campaign_file("drop", "fidelity+step0.2") == identify.campaign_file(
+        "drop", "fidelity")
     quick = maize_setup(2, "quick", rig="paper")
     ident = identify_rig(_campaign(), _targets(0.0), fixed={}, n_draws=20)
     drop = identify_drop(_drop_campaign(n=200), _measured(0.25, 0.2), n_draws=5)

@@ -38,6 +38,7 @@ __all__ = [
     "RIG_FACTORS",
     "RIG_DEFAULT_PRESET",
     "RIG_FILE",
+    "base_preset",
     "load_table",
     "maize_sample",
     "paper_rig",
@@ -357,9 +358,10 @@ RIG_DEFAULT_PRESET = "quick"
 _RIG_DIMS = {"funnel": tuple(RIG_FACTORS), "drop": ("drop_height", "bin_origin")}
 
 
-def _preset_name(preset: Any) -> str | None:
-    """The name of the preset whose rig ``preset`` runs on: its own, or for a variant named
-    ``<preset>+<change>`` (the benchmarks' convention) its base preset's."""
+def base_preset(preset: Any) -> str | None:
+    """The name of the preset whose model ``preset`` (a name or a :class:`graincal.Preset`)
+    stands for: its own, or for a variant named ``<preset>+<change>`` (the benchmarks'
+    convention) its base preset's; None for None."""
     name = getattr(preset, "name", preset)
     if name is not None and not isinstance(name, str):
         raise ValueError(f"The 'preset' parameter must be a preset name or a graincal.Preset. "
@@ -371,10 +373,10 @@ def rig_file(preset: Any = None, *, shipped: bool = True) -> str:
     """The file of this folder with the rig dimensions identified on ``preset``'s model
     (a name or a :class:`graincal.Preset`; a variant ``<preset>+<change>`` takes its base
     preset's): ``rig_paper_<preset>.csv``, or :data:`RIG_FILE` for the ``quick`` preset and
-    for ``None``. With ``shipped`` a preset
-    whose own file is not shipped gets :data:`RIG_FILE` (the rig it runs on); without,
-    the name its own file has or would have (where ``identify-rig --store`` writes)."""
-    name = _preset_name(preset)
+    for ``None``. With ``shipped`` a preset whose own file is not shipped gets
+    :data:`RIG_FILE` (the rig it runs on); without, the name its own file has or would have
+    (where ``identify-rig --store`` writes)."""
+    name = base_preset(preset)
     if name in (None, RIG_DEFAULT_PRESET):
         return RIG_FILE
     own = f"rig_paper_{name}.csv"
@@ -386,7 +388,7 @@ def rig_file(preset: Any = None, *, shipped: bool = True) -> str:
 def rig_preset(preset: Any = None) -> str:
     """The preset whose model identified the rig that ``preset`` runs on (:func:`rig_file`):
     ``preset`` itself where its own identification is shipped, else ``"quick"``."""
-    return RIG_DEFAULT_PRESET if rig_file(preset) == RIG_FILE else _preset_name(preset)
+    return RIG_DEFAULT_PRESET if rig_file(preset) == RIG_FILE else base_preset(preset)
 
 
 def paper_rig(rig: str = "funnel", preset: Any = None) -> dict[str, float]:
