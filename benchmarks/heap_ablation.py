@@ -145,6 +145,11 @@ CONFIGS: dict[str, tuple[str, dict, dict]] = {
                    "stand higher on a rougher base, or is it held by the kernels alone",
                    STEPWISE040,
                    PAPER_LOAD),
+    "outlet80_040": ("stepwise040 with the outlet 80 mm above the base instead of 120 mm: how "
+                     "far the unpublished drop height moves the low-friction heap at the "
+                     "fidelity preset (a sensitivity, not a fix)",
+                     STEPWISE040,
+                     {**PAPER_LOAD, "outlet_height": 0.080}),
 }
 
 #: The configuration each one changes, for its effect (paired by Table 8 run).
@@ -159,7 +164,7 @@ REFERENCE: dict[str, str] = {"stiff10": "shipped", "round022": "shipped",
                              "stiff100_040": "step040", "stepwise040": "stepwise045",
                              "fine040": "stepwise045", "round011_040": "stepwise045",
                              "kseed2_040": "stepwise045", "kseed3_040": "stepwise045",
-                             "pbd090_040": "stepwise045"}
+                             "pbd090_040": "stepwise045", "outlet80_040": "stepwise045"}
 
 #: The synthetic scan's seed of the configurations that change which kernel stands for the
 #: sample (``graincal.setup.maize_kernel(seed=...)``; every other configuration has seed 1).
