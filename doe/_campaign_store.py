@@ -293,6 +293,30 @@ def json_safe(value: Any) -> Any:
     return str(value)
 
 
+def same_attr(a: Any, b: Any) -> bool:
+    """Whether two JSON-safe attr values are the same: numbers within a relative 1e-9 (as
+    the design's factor values are compared), containers element by element, the rest
+    equal. A float rebuilt on another machine or library version may differ in its last
+    digits; that does not make another campaign."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return type(a) is type(b) and a == b
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        return a == b or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(same_attr(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same_attr(a[k], b[k]) for k in a)
+    return a == b
+
+
+def attr_differences(recorded: Mapping[str, Any], given: Mapping[str, Any]) -> list[str]:
+    """The keys whose values differ (:func:`same_attr`) between the recorded attrs and
+    ``given`` (made JSON-safe), sorted; a key missing on one side differs."""
+    given = json_safe(dict(given))
+    return sorted(k for k in set(recorded) | set(given)
+                  if k not in recorded or k not in given or not same_attr(recorded[k], given[k]))
+
+
 def _clean(ds: xr.Dataset) -> xr.Dataset:
     """A copy with netCDF-safe attrs and no inherited encodings."""
     ds = ds.copy()

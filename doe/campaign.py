@@ -751,9 +751,7 @@ def run_campaign(
         recorded = manifest.get("attrs", {})
         if caller_attrs is None:
             caller_attrs = dict(recorded)
-        elif store.json_safe(caller_attrs) != recorded:
-            keys = sorted(k for k in set(recorded) | set(caller_attrs)
-                          if store.json_safe(caller_attrs.get(k)) != recorded.get(k))
+        elif keys := store.attr_differences(recorded, caller_attrs):
             diffs.append(f"attrs {keys}: {({k: recorded.get(k) for k in keys})} in the folder, "
                          f"{({k: caller_attrs.get(k) for k in keys})} in this call")
         if diffs:

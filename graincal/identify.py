@@ -47,10 +47,10 @@ from .data import RIG_FACTORS, contact_factor, paper_rig
 from .experiments import embedded_drop_experiment
 from .protocol import FunnelTest, run_step_campaign, simulate_point, usable_runs
 from .report import markdown_table
-from .setup import CONTACT_NAMES, CalibrationSetup
+from .setup import CONTACT_NAMES, LEAST_WINDOW_PER_KG, CalibrationSetup
 from .twin import reseeding
 
-__all__ = ["RIG_FACTORS", "DEFAULT_FIXED", "LEAST_WINDOW_PER_KG", "RigFunnelTest",
+__all__ = ["RIG_FACTORS", "DEFAULT_FIXED", "RigFunnelTest",
            "identification_campaign",
            "identify_rig", "RigIdentification", "rig_check_campaign", "table6_check", "paper_rig",
            "paper_targets", "save_paper_rig", "RigDropTest", "drop_identification_campaign",
@@ -67,12 +67,6 @@ __all__ = ["RIG_FACTORS", "DEFAULT_FIXED", "LEAST_WINDOW_PER_KG", "RigFunnelTest
 #: is the engine gap, not the rig. So the cone stays at a common 60 deg funnel's 30 deg and the
 #: outlet is identified; ``RigIdentification.ridge`` gives the outlet at 24 and 36 deg.
 DEFAULT_FIXED: dict[str, float] = {"cone_half_angle": 30.0}
-
-#: Least discharge window of the identification and check runs per kg of load [s/kg]: the
-#: 2.4 s that the slowest corner of the design (a 34 mm outlet at ppd 0.4, pbd 0.5) needs at
-#: 0.25 kg, scaled with the load because a funnel's discharge rate does not depend on it
-#: (Beverloo).
-LEAST_WINDOW_PER_KG = 9.6
 
 #: Responses compared with the paper: campaign variable -> (paper variable, factor to the
 #: paper's units).

@@ -27,7 +27,7 @@ from . import data
 from .parameters import CONTACT_TABLE, contact_parameter
 
 __all__ = ["Preset", "PRESETS", "get_preset", "CalibrationSetup", "maize_setup", "maize_kernel",
-           "CONTACT_NAMES"]
+           "CONTACT_NAMES", "LEAST_WINDOW_PER_KG"]
 
 #: The six contact parameters of the protocol (physics names) and their paper symbols
 #: (:data:`graincal.parameters.CONTACT_TABLE`).
@@ -36,6 +36,15 @@ CONTACT_NAMES: dict[str, str] = {p.name: p.symbol for p in CONTACT_TABLE}
 
 #: Fraction of the critical step of the rigs' runs (:class:`dem.RunSpec`'s ``safe_fraction``).
 DEFAULT_STEP_FRACTION = 0.2
+
+#: Least discharge window of a funnel run per kg of load [s/kg] for a funnel that must time its
+#: slowest runs and read their heaps at rest: the 2.4 s that the slowest corner of the rig
+#: identification's design (a 34 mm outlet at ppd 0.4, pbd 0.5) needs at 0.25 kg, scaled with
+#: the load because a funnel's discharge rate does not depend on it (Beverloo). At 0.45 kg it is
+#: 4.32 s: the slowest run of the screening at ``fidelity`` (every friction at its high level)
+#: discharges in 3.0 s, and a 0.45 kg heap takes about 0.8 s to come to rest after
+#: (``benchmarks/heap_creep.py``).
+LEAST_WINDOW_PER_KG = 9.6
 
 
 @dataclass(frozen=True)
@@ -134,8 +143,9 @@ class Preset:
 #: radius as ``quick`` for the same reason.
 #: ``fidelity``: the nearest to Rocky's funnel at equal inputs that the ablation of the heaps
 #: found (``benchmarks/README.md``, heap_ablation and rocky_parity): ``quick``'s kernel model,
-#: normal law, drop test and screening, with the paper's 0.45 kg in the funnel (a 3.2 s
-#: discharge window), funnel springs softened 100x instead of 1000x, the engine's default
+#: normal law, drop test and screening, with the paper's 0.45 kg in the funnel (a discharge
+#: window of :data:`LEAST_WINDOW_PER_KG` times the load, 4.32 s; a run ends once its heap is at
+#: rest, so only the slow ones use it), funnel springs softened 100x instead of 1000x, the engine's default
 #: rounding radius of 0.22 mm, and the static friction limit tested afresh at every step
 #: (``slip_memory`` 0), the switch rule under which the static coefficients' main effects on
 #: the AoR are those of Rocky's Table 6 (the likelier of the two rules on those data, not a
@@ -159,7 +169,8 @@ PRESETS: dict[str, Preset] = {
 PRESETS["fidelity"] = replace(
     PRESETS["quick"], name="fidelity", softening_funnel=0.01, rounding_radius=0.22e-3,
     drop=dict(PRESETS["quick"].drop),
-    funnel={**PRESETS["quick"].funnel, "mass": 0.45, "discharge_window": 3.2},
+    funnel={**PRESETS["quick"].funnel, "mass": 0.45,
+            "discharge_window": LEAST_WINDOW_PER_KG * 0.45},
     law_parameters={"slip_memory": 0.0}, step_fraction_funnel=0.4)
 
 

@@ -259,6 +259,24 @@ def test_a_different_campaign_in_the_same_folder_is_refused(tmp_path):
         run_campaign(h.design(), h.scalar, tmp_path, executor="serial", progress=False)
 
 
+def test_attrs_that_differ_only_in_their_last_digits_resume_and_others_are_refused(tmp_path):
+    """A float attr rebuilt on another machine or library version (a kernel's bounding
+    radius from its vertices) may differ by an ulp: that is the same campaign. A change of
+    one part in a million, an int for a float of another value, or True for 1 is not."""
+    r = 0.007250948682631345
+    run_campaign(h.design(), h.scalar, tmp_path, executor="serial", progress=False,
+                 attrs={"radius": r, "count": 3, "flag": True, "sizes": [0.1, 0.2]})
+    same = {"radius": r * (1 + 4e-16), "count": 3, "flag": True, "sizes": [0.1, 0.2 + 1e-17]}
+    out = run_campaign(h.design(), h.scalar, tmp_path, executor="serial", progress=False,
+                       attrs=same)
+    assert out.attrs["n_ok"] == 4
+    for key, value in (("radius", r * (1 + 1e-6)), ("count", 4), ("flag", 1),
+                       ("sizes", [0.1, 0.2, 0.3])):
+        with pytest.raises(CampaignError, match=rf"attrs \['{key}'\]"):
+            run_campaign(h.design(), h.scalar, tmp_path, executor="serial", progress=False,
+                         attrs={**same, key: value})
+
+
 def test_process_pool_and_a_given_thread_pool_match_serial(tmp_path):
     serial = run_campaign(h.design(), h.analytic, tmp_path / "serial", executor="serial",
                           progress=False)

@@ -445,8 +445,8 @@ def test_identify_rig_cli_refuses_hold_cone_without_simulate(tmp_path, capsys):
 
 def test_identification_runs_get_a_discharge_window_that_grows_with_the_load():
     """The least window is 9.6 s per kg: the 2.4 s the quick identification ran with at
-    0.25 kg, and 4.3 s at the fidelity preset's 0.45 kg (its own 3.2 s would end the slowest
-    corner of the design, about 3.4 s at 0.45 kg, before it empties)."""
+    0.25 kg, and 4.3 s at the fidelity preset's 0.45 kg, which is that preset's own window
+    (the slowest corner of the design takes about 3.4 s at 0.45 kg)."""
     quick, fid = maize_setup(2, "quick", rig="chosen"), maize_setup(2, "fidelity", rig="chosen")
     assert identify._windowed(quick, None).funnel.discharge_window == pytest.approx(2.4)
     assert identify._windowed(fid, None).funnel.discharge_window == pytest.approx(4.32)

@@ -23,14 +23,18 @@ def test_the_fidelity_preset_simulates_the_ablations_stepwise040_funnel():
     """benchmarks/README.md reports the `fidelity` preset's heaps through the ablation's
     `stepwise040` runs: the preset must build the same kernel, materials, laws, law
     parameters, rigs, softening and step (everything but its name and where the funnel load
-    is set), on the rig identified on its own model where the ablation's runs use `quick`'s."""
+    is set), on the rig identified on its own model where the ablation's runs use `quick`'s,
+    and with a longer discharge window: a run ends once its heap is at rest, so the window
+    decides only the runs whose heap is not at rest by the ablation's 3.2 s."""
     ours = maize_setup(2, "fidelity")
     theirs = heap_ablation.build_setup("stepwise040")
     a, b = asdict(ours.preset), asdict(theirs.preset)
     differ = {k for k in a if a[k] != b[k]}
     assert differ == {"name", "funnel"}  # stepwise040 sets the load on the rig instead
     own = {r: data.paper_rig(r, "fidelity") for r in ("funnel", "drop")}
-    assert ours.funnel == replace(theirs.funnel, **own["funnel"])
+    assert ours.funnel.discharge_window > theirs.funnel.discharge_window
+    assert ours.funnel == replace(theirs.funnel, **own["funnel"],
+                                  discharge_window=ours.funnel.discharge_window)
     assert ours.drop == replace(theirs.drop, **own["drop"])
     assert theirs.funnel.outlet_diameter == data.paper_rig("funnel", "quick")["outlet_diameter"]
     assert ours.material == theirs.material and ours.wall == theirs.wall
@@ -94,3 +98,12 @@ def test_the_funnel_step_fraction_is_the_presets_and_the_drop_test_keeps_its_own
     for bad in (0.0, 1.2, "0.4", True):
         with pytest.raises(ValueError, match="'step_fraction_funnel' parameter of Preset"):
             replace(PRESETS["fidelity"], step_fraction_funnel=bad)
+
+
+def test_the_fidelity_window_times_the_slowest_screening_run_and_lets_its_heap_settle():
+    """At `fidelity` the screening's slowest corner (every friction at its high level)
+    discharged in 3.0 s, and a 0.45 kg heap needs about 0.8 s after its discharge to come to
+    rest (benchmarks/heap_creep.py); a 3.2 s window left that run without a heap
+    (``no_heap``), so the preset's window must hold both."""
+    s = maize_setup(2, "fidelity")
+    assert s.funnel.discharge_window >= 3.0 + 0.8
