@@ -10,6 +10,8 @@ its window (its last frame within 1.5 frame intervals of the window's end), or t
 finish ``ok``, is removed so that a resumed campaign evaluates it again at the new window.
 The campaign's recorded attrs then name the new window (``funnel_discharge_window`` and
 ``preset_funnel_discharge_window``), and a call with the new setup resumes in the folder.
+Every campaign of a setup records the funnel's window, the drop test's too; the runs of
+another rig are kept as they are.
 
 Run: ``python benchmarks/extend_window.py FOLDER [FOLDER ...] --window 4.32 [--dry-run]``
 (each FOLDER a campaign folder with a ``campaign.json``; the run files keep their own
@@ -59,8 +61,11 @@ def extend(folder: Path, window: float, dry_run: bool = False) -> tuple[list[int
     kept, removed = [], []
     for label, path in sorted(store.run_files(folder).items()):
         ds = store.read_run(path)
-        ok = (ds is not None and str(ds.attrs.get("status", "")) == "ok"
-              and ended_before_window(ds, old, frame))
+        if ds is not None and ds.attrs.get("rig") != "funnel":
+            ok = True  # a drop run: the funnel's window does not enter it
+        else:
+            ok = (ds is not None and str(ds.attrs.get("status", "")) == "ok"
+                  and ended_before_window(ds, old, frame))
         (kept if ok else removed).append(label)
         if ds is not None:
             ds.close()
