@@ -58,7 +58,7 @@ __all__ = ["DropTest", "FunnelTest", "restitution_sweep", "calibrate_restitution
            "fit_surfaces", "solve_on_surfaces", "calibrate", "validate", "Calibration",
            "usable_runs", "significant_frictions", "rsm_factors", "CONTACTS",
            "FRICTION_RESPONSES", "TABLE4_LEVELS", "backend_identity", "simulate_point",
-           "run_step_campaign"]
+           "run_step_campaign", "clogged", "CLOG_RESEED"]
 
 #: The drop test's two contacts (:attr:`dem.rigs.Plate.contact`): plate, swept factor, its
 #: paper symbol.
@@ -141,22 +141,67 @@ class DropTest:
         return out.drop_vars("landing_x")
 
 
+#: Seed offset of a funnel run repeated after a clog (a prime, far from the campaigns'
+#: consecutive run seeds).
+CLOG_RESEED = 7919
+
+
+def clogged(out: xr.Dataset) -> bool:
+    """Whether a funnel measurement (:meth:`dem.rigs.FunnelRig.measure`) that did not empty
+    (status ``"no_discharge"``) had stopped flowing: the mass above the outlet changed by
+    less than 1% of its value at t0 over the last half of the run after t0, or over its last
+    0.5 s if that is shorter. A funnel that drains too slowly for its window is not clogged."""
+    if str(out.attrs.get("status", "")) != "no_discharge" or "funnel_mass" not in out:
+        return False
+    m = out["funnel_mass"].values.astype(float)
+    t = out["funnel_mass"]["outflow_time"].values.astype(float)
+    if m.size < 2 or not m[0] > 0:
+        return False
+    late = m[t >= t[-1] - min(0.5, 0.5 * (t[-1] - t[0]))]
+    return bool(np.ptp(late) <= 0.01 * m[0])
+
+
 @dataclass
 class FunnelTest:
     """Campaign evaluator: one funnel-test run at a design point (see :class:`DropTest`);
     a ``mass_kg`` entry sets the funnel's load (:meth:`dem.rigs.FunnelRig.with_mass`: a
-    heavier load gets a discharge window longer by the load ratio)."""
+    heavier load gets a discharge window longer by the load ratio).
+
+    A run whose funnel clogs (:func:`clogged`: an arch over the outlet that stops the flow,
+    a chance event of the random fill at high friction) is repeated from another fill, seed
+    + k :data:`CLOG_RESEED`, up to ``clog_retries`` times, as a lab repeats a jammed trial:
+    the measurement is that of the first fill that flowed, its attr ``clogged_seeds`` lists
+    the seeds that clogged ("" when none), and a point that clogs at every try keeps its
+    ``"no_discharge"``."""
 
     setup: CalibrationSetup
     backend: str = "numba"
     mass: float | None = None
+    clog_retries: int = 2
+
+    def __post_init__(self) -> None:
+        if (isinstance(self.clog_retries, bool) or not isinstance(self.clog_retries, int)
+                or self.clog_retries < 0):
+            raise ValueError(f"The 'clog_retries' parameter of FunnelTest must be an int >= 0. "
+                             f"Got {self.clog_retries!r} instead.")
 
     def __call__(self, point: Mapping[str, float], seed: int) -> xr.Dataset:
         s = self.setup
         point = dict(point)
         mass = point.pop("mass_kg", self.mass)
         rig = s.funnel if mass is None else s.funnel.with_mass(float(mass))
-        return simulate_point(s, rig, point, seed, s.preset.softening_funnel, self.backend)
+        out = simulate_point(s, rig, point, seed, s.preset.softening_funnel, self.backend)
+        tried = []
+        for k in range(1, self.clog_retries + 1):
+            if not clogged(out):
+                break
+            tried.append(seed + (k - 1) * CLOG_RESEED)
+            out = simulate_point(s, rig, point, seed + k * CLOG_RESEED,
+                                 s.preset.softening_funnel, self.backend)
+        if clogged(out):
+            tried.append(seed + self.clog_retries * CLOG_RESEED)
+        out.attrs["clogged_seeds"] = ", ".join(str(v) for v in tried)
+        return out
 
 
 def usable_runs(campaign: xr.Dataset, response: str) -> tuple[xr.Dataset, int]:

@@ -12,8 +12,9 @@ import doe
 import graincal
 from dem.rigs import DropRig, FunnelRig
 from graincal import data
-from graincal.protocol import (FunnelTest, calibrate_restitution, restitution_sweep,
-                               significant_frictions, solve_friction, usable_runs, validate)
+from graincal.protocol import (CLOG_RESEED, FunnelTest, calibrate_restitution, clogged,
+                               restitution_sweep, significant_frictions, solve_friction,
+                               usable_runs, validate)
 from graincal.setup import CalibrationSetup, Preset, maize_setup
 from surrogate import screen
 
@@ -169,6 +170,27 @@ def test_a_clogging_design_point_is_recorded_as_such_not_as_a_failure(tmp_path):
     assert set(camp["status"].values) == {"no_discharge"}
     assert camp.attrs["n_failed"] == 0
     assert usable_runs(camp, "discharge_s")[0].sizes["run"] == 0
+    # each point clogged at its own seed and at the two fills it was repeated from
+    for seed, tried in zip(camp["seed"].values, camp["clogged_seeds"].values):
+        assert tried == ", ".join(str(int(seed) + k * CLOG_RESEED) for k in range(3))
+    with pytest.raises(ValueError, match="'clog_retries' parameter of FunnelTest"):
+        FunnelTest(clog, clog_retries=-1)
+
+
+def test_a_funnel_that_drains_too_slowly_or_empties_is_not_clogged():
+    """clogged() tells an arch (the flow stopped) from a slow drain (still flowing when the
+    window ends) and from a run that emptied."""
+    t = np.linspace(0.0, 2.0, 201)
+
+    def run(m, status):
+        return xr.Dataset({"funnel_mass": (("outflow_time",), m)},
+                          coords={"outflow_time": t}, attrs={"status": status})
+    arch = np.where(t < 0.3, 0.45 - 0.2 * t, 0.39)
+    slow = 0.45 - 0.1 * t
+    assert clogged(run(arch, "no_discharge"))
+    assert not clogged(run(slow, "no_discharge"))
+    assert not clogged(run(np.maximum(0.45 - 0.3 * t, 0.0), "ok"))
+    assert not clogged(run(np.zeros_like(t), "no_discharge"))  # nothing was in the funnel
 
 
 def test_setup_refuses_bad_contact_parameters():
