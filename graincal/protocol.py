@@ -190,16 +190,13 @@ class FunnelTest:
         point = dict(point)
         mass = point.pop("mass_kg", self.mass)
         rig = s.funnel if mass is None else s.funnel.with_mass(float(mass))
-        out = simulate_point(s, rig, point, seed, s.preset.softening_funnel, self.backend)
         tried = []
-        for k in range(1, self.clog_retries + 1):
-            if not clogged(out):
-                break
-            tried.append(seed + (k - 1) * CLOG_RESEED)
+        for k in range(self.clog_retries + 1):
             out = simulate_point(s, rig, point, seed + k * CLOG_RESEED,
                                  s.preset.softening_funnel, self.backend)
-        if clogged(out):
-            tried.append(seed + self.clog_retries * CLOG_RESEED)
+            if not clogged(out):
+                break
+            tried.append(seed + k * CLOG_RESEED)
         out.attrs["clogged_seeds"] = ", ".join(str(v) for v in tried)
         return out
 
