@@ -21,7 +21,8 @@ returns a Dataset, which it also saves:
    the user's measurements, with the relative errors of Eq. 3.
 
 :func:`calibrate` chains steps 1-4. Runs that give no response (a funnel that
-clogs: status ``"no_discharge"``; no heap: ``"no_heap"``) are kept in the
+clogs at every fill :class:`FunnelTest` tries: status ``"no_discharge"``; no heap:
+``"no_heap"``) are kept in the
 campaign with their status and left out of the fits, and the fit says how
 many it left out. Steps 1 and 4 return their calibrated values in the schema
 of :mod:`graincal.calibrated`.
