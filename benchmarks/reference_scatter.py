@@ -22,23 +22,16 @@ Run: ``python benchmarks/reference_scatter.py [--draws 200] [--noise quadratic|l
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import warnings
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
-
-
-def _rocky_parity():
-    spec = importlib.util.spec_from_file_location("rocky_parity", HERE / "rocky_parity.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+import rocky_parity  # noqa: E402
 
 
 def coded_quadratic(ppd: np.ndarray, pbd: np.ndarray) -> np.ndarray:
@@ -60,8 +53,7 @@ def bootstrap(sample: int, draws: int, noise: str, seed: int = 0) -> dict:
     from graincal import data, experiments
     from graincal.protocol import solve_friction
 
-    rp = _rocky_parity()
-    design, targets = rp.parity_design(8, None, 1, sample=sample)
+    design, targets = rocky_parity.parity_design(8, None, 1, sample=sample)
     aor = targets["angle_of_repose"].values.astype(float)
     dis = 1e-3 * targets["discharge_time"].values.astype(float)
     X = coded_quadratic(design["dynamic_friction_pp"].values, design["dynamic_friction_pw"].values)

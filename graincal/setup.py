@@ -145,8 +145,8 @@ class Preset:
 #: found (``benchmarks/README.md``, heap_ablation and rocky_parity): ``quick``'s kernel model,
 #: normal law, drop test and screening, with the paper's 0.45 kg in the funnel (a discharge
 #: window of :data:`LEAST_WINDOW_PER_KG` times the load, 4.32 s; a run ends once its heap is at
-#: rest, so only the slow ones use it), funnel springs softened 100x instead of 1000x, the engine's default
-#: rounding radius of 0.22 mm, and the static friction limit tested afresh at every step
+#: rest, so only the slow ones use it), funnel springs softened 100x instead of 1000x, the
+#: engine's default rounding radius of 0.22 mm, and the static friction limit tested afresh at every step
 #: (``slip_memory`` 0), the switch rule under which the static coefficients' main effects on
 #: the AoR are those of Rocky's Table 6 (the likelier of the two rules on those data, not a
 #: proven one), its funnel run at 0.4 of the critical step instead of 0.2 (on Table 8's nine
@@ -166,11 +166,12 @@ PRESETS: dict[str, Preset] = {
                     funnel={"mass": 0.45, "frame_interval": 0.005},
                     restitution_step=0.05),
 }
+_FIDELITY_LOAD = 0.45  # kg: the paper's funnel load
 PRESETS["fidelity"] = replace(
     PRESETS["quick"], name="fidelity", softening_funnel=0.01, rounding_radius=0.22e-3,
     drop=dict(PRESETS["quick"].drop),
-    funnel={**PRESETS["quick"].funnel, "mass": 0.45,
-            "discharge_window": LEAST_WINDOW_PER_KG * 0.45},
+    funnel={**PRESETS["quick"].funnel, "mass": _FIDELITY_LOAD,
+            "discharge_window": LEAST_WINDOW_PER_KG * _FIDELITY_LOAD},
     law_parameters={"slip_memory": 0.0}, step_fraction_funnel=0.4)
 
 
