@@ -279,7 +279,10 @@ def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
     NO_CONTACT (dist >= rsum, possibly stopped early on the lower bound; then
     (pax, pay, paz) is the unit separating direction from A to B), CONTACT
     (dist < rsum, closest points pA, pB) or DEEP (the cores intersect); ka, kb
-    are the last support vertices.
+    are the last support vertices. For a CONTACT they are the supports of A along
+    the normal pB - pA and of B against it (the last iteration's, which are along the
+    final direction; recomputed if GJK ran out of iterations), so the caller need not
+    query them again.
     """
     m = 0
     for q in range(4):
@@ -306,6 +309,7 @@ def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
     tiny = (1e-9 * rsum) ** 2
     code = CONTACT
     sx = sy = sz = lower = 0.0
+    fresh = False  # ka, kb are the supports along the final direction
     if m == 4:
         code = DEEP
     else:
@@ -327,12 +331,14 @@ def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
                 lower = vw * inv  # a lower bound of the distance
                 break
             if vv - vw <= GJK_TOLERANCE * vv:
+                fresh = True
                 break
             dup = False
             for k in range(m):
                 if ws[11 * k + 9] == ka and ws[11 * k + 10] == kb:
                     dup = True
             if dup:
+                fresh = True
                 break
             _store(ws, m, ax, ay, az, bx, by, bz, ka, kb)
             m += 1
@@ -349,6 +355,11 @@ def gjk(ws, VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
         return DEEP, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ka, kb
     if code == NO_CONTACT:
         return NO_CONTACT, lower, sx, sy, sz, 0.0, 0.0, 0.0, ka, kb
+    if not fresh:  # out of iterations: the last supports are along an earlier direction
+        _, _, _, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                              -vx, -vy, -vz, ka)
+        _, _, _, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                              vx, vy, vz, kb)
     pax = pay = paz = pbx = pby = pbz = 0.0
     for k in range(m):
         lam = ws[_WS_LAMBDA + k]
@@ -779,14 +790,13 @@ def pair_contact(ws, sc, mark, stack, VA, offA, cntA, adjpA, adjA, PA, poffA, pc
                                     oax, oay, oaz, VB, offB, cntB, adjpB, adjB, PB, poffB,
                                     pcntB, RB, ib, obx, oby, obz)
         delta = rsum + pen
-    # the support vertices along n and -n start the cap walks; for a deep contact they are
-    # the touching points too (for a CONTACT, GJK's closest points are)
-    sax, say, saz, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
-                                nx, ny, nz, ka)
-    sbx, sby, sbz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
-                                -nx, -ny, -nz, kb)
+    # the support vertices along n and -n start the cap walks (for a CONTACT, GJK's last
+    # ones); for a deep contact they are the touching points too
     if code == DEEP:
-        pax, pay, paz, pbx, pby, pbz = sax, say, saz, sbx, sby, sbz
+        pax, pay, paz, ka = support(VA, offA, cntA, adjpA, adjA, RA, ia, oax, oay, oaz,
+                                    nx, ny, nz, ka)
+        pbx, pby, pbz, kb = support(VB, offB, cntB, adjpB, adjB, RB, ib, obx, oby, obz,
+                                    -nx, -ny, -nz, kb)
     cmx = 0.5 * (pax + ra * nx + pbx - rb * nx)
     cmy = 0.5 * (pay + ra * ny + pby - rb * ny)
     cmz = 0.5 * (paz + ra * nz + pbz - rb * nz)

@@ -107,8 +107,12 @@ def _pair_forces_poly(pos, vel, angvel, radius, tmpl, cp, row_i, col, hist, nlaw
                     dstat[tid, D_PAIR_SKIPPED] += 1
                     continue
             nx = ny = nz = delta = cx = cy = cz = 0.0
-            bgap = boxes_gap(shp_box, ti, tj, rot, i, pos[i, 0], pos[i, 1], pos[i, 2], rot, j,
-                             pos[j, 0], pos[j, 1], pos[j, 2], dx, dy, dz)
+            # the box test, except for a pair that touched at the last step (a simplex kept and
+            # no gap), which it would rarely reject: GJK tells that pair's separation as well
+            bgap = 0.0
+            if gap != 0.0 or hist[k, hb + 3] == 0.0:
+                bgap = boxes_gap(shp_box, ti, tj, rot, i, pos[i, 0], pos[i, 1], pos[i, 2], rot,
+                                 j, pos[j, 0], pos[j, 1], pos[j, 2], dx, dy, dz)
             if bgap > 0.0:
                 code = NO_CONTACT
                 delta = -bgap
