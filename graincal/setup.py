@@ -290,14 +290,13 @@ class CalibrationSetup:
         """Fraction of the critical step for a run at ``point``: the preset's
         ``step_fraction_funnel`` for a funnel run, 0.2 for a drop run.
 
-        Halved for the spring-dashpot law when a restitution is below 0.3: in a
-        dense bed a particle's n contacts add their springs and their dashpots,
-        so the damping ratio grows as sqrt(n), and the stable step of a heavily
-        damped contact shrinks faster than the single-contact limit allows.
-        (Measured: three of the six quick-preset screening runs with e_pp = 0.1
-        blew up in the settling funnel bed at 0.2 of the step, the kinetic
-        energy growing a hundredfold in 0.01 s; one of them rerun at 0.1 stayed
-        stable.)
+        Halved for the spring-dashpot law when a restitution is below 0.3, for
+        accuracy: the dashpot is integrated explicitly, so its error grows with its
+        damping per step. At ``fidelity``, Table 6's eight runs with e_pp = 0.1 stood
+        0.66 +- 0.34 deg lower at the whole fraction than at half of it (none blew up),
+        while Table 8's runs at e_pp = 0.547 did not move between 0.2 and 0.4
+        (``benchmarks/README.md``, the low-restitution step). The drop test, whose
+        measurement is the rebound, is halved for the same reason.
         """
         frac = self.preset.step_fraction_funnel if funnel else DEFAULT_STEP_FRACTION
         c = self.contact(point)
