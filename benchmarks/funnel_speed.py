@@ -14,12 +14,17 @@ are kernel-steps per second of wall time (``loop_wall_time``, compile excluded),
 against the first row of the bed, and the run's work counts (``attrs["work_*"]``) are printed
 per kernel-step. ``--lammps`` times the same beds on the LAMMPS backend (the kernel as a clump of
 spheres, 1 MPI rank; the whole call's wall time). ``--full`` also times one whole run of the rig (fill,
-discharge and heap, about half an hour on one core).
+discharge and heap, about half an hour on one core). ``--whole PRESET`` instead times whole
+funnel runs as the protocol makes them (the preset's kernel, load, rig and step; the
+compiled loop's wall time), at Table 8 run 4's frictions, each restitution of ``--restitution``
+(both contacts) and each softening of ``--softening``.
 
 Run::
 
     python benchmarks/funnel_speed.py [--steps 3000] [--threads 1,2] [--reuse 0,0.2]
                                       [--lammps] [--full] [--results DIR]
+    python benchmarks/funnel_speed.py --whole fidelity [--threads 2] [--restitution 0.55,0.1]
+                                      [--softening preset,0.1]
 """
 
 from __future__ import annotations
@@ -126,6 +131,30 @@ def full_run() -> dict:
             "status": m.attrs.get("status")}
 
 
+def whole_run(preset: str, restitution: float, softening: float | None, threads: int) -> dict:
+    """One whole funnel run of ``preset`` as the protocol makes it (fill, baffle, discharge,
+    heap at rest) at Table 8 run ``RUN``'s frictions with both restitutions at
+    ``restitution``, its springs softened by ``softening`` (None: the preset's), on
+    ``threads`` threads: the compiled loop's wall time [s] and the run's responses."""
+    import dem
+    from graincal.setup import maize_setup
+
+    setup = maize_setup(2, preset)
+    soft = setup.preset.softening_funnel if softening is None else softening
+    point = {"dynamic_friction_pp": 0.25, "dynamic_friction_pw": 0.35,
+             "restitution_pp": restitution, "restitution_pw": restitution}
+    pp, pw = setup.interactions(point)
+    rig = setup.funnel
+    scene = rig.scene(setup.template, setup.material, setup.wall, pp, pw,
+                      softening_factor=soft, laws=setup.contact_laws, seed=1)
+    raw = dem.run(scene, rig.run_spec(seed=1, threads=threads, skin=setup.skin,
+                                      safe_fraction=setup.safe_fraction(point, funnel=True)))
+    m = rig.measure(raw)
+    return {"wall_s": float(raw.attrs["loop_wall_time"]),
+            "time_step": float(raw.attrs["time_step"]), "softening": soft, "aor_deg": float(m["aor_deg"]), "end_s": float(raw["time"][-1]),
+            "discharge_s": float(m["discharge_s"]), "status": m.attrs.get("status")}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=3000)
@@ -135,7 +164,27 @@ def main(argv=None) -> None:
     ap.add_argument("--lammps", action="store_true",
                     help="also time each bed on the LAMMPS backend (clumps, 1 MPI rank)")
     ap.add_argument("--results", type=Path, default=Path("results") / "funnel_speed")
+    ap.add_argument("--whole", metavar="PRESET",
+                    help="instead: whole protocol funnel runs of PRESET (see --restitution, "
+                         "--softening; on the first of --threads)")
+    ap.add_argument("--restitution", default="0.55,0.1",
+                    help="with --whole: restitutions (p-p and p-w), comma-separated")
+    ap.add_argument("--softening", default="preset",
+                    help="with --whole: funnel softening factors, comma-separated ('preset': "
+                         "the preset's)")
     args = ap.parse_args(argv)
+    if args.whole:
+        threads = int(args.threads.split(",")[0])
+        print(f"| preset | threads | softening | restitution | step | simulated | wall | AoR |"
+              f" discharge | status |\n|---|---|---|---|---|---|---|---|---|---|")
+        for soft in args.softening.split(","):
+            for e in (float(x) for x in args.restitution.split(",")):
+                r = whole_run(args.whole, e, None if soft == "preset" else float(soft), threads)
+                print(f"| {args.whole} | {threads} | {r['softening']:g} | {e:g} | "
+                      f"{r['time_step']:.3g} s | {r['end_s']:.2f} s | {r['wall_s']:.0f} s | "
+                      f"{r['aor_deg']:.2f} deg | "
+                      f"{r['discharge_s']:.3f} s | {r['status']} |", flush=True)
+        return
     state = settled_state(args.results)
     print(f"settled fill: {state.sizes['particle']} kernels, step {state.attrs['time_step']:.3g} s"
           f" (settling took {state.attrs['settle_wall_s']:.0f} s of wall time)", flush=True)
