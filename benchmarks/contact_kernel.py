@@ -75,7 +75,9 @@ def candidates(pos: np.ndarray, radius: float) -> np.ndarray:
     return np.array(sorted(cKDTree(pos).query_pairs(2 * radius)), np.int64).reshape(-1, 2)
 
 
-@nb.njit(cache=True)
+# not cached: Numba's cache checks only this file, so a cached sweep would keep the contact
+# geometry of the engine it was first compiled with (dem.engine stamps only its own cache)
+@nb.njit(cache=False)
 def _sweep(mode, pairs, reps, pos, rot, V, off, cnt, adjp, adj, P, poff, pcnt, r, H, ws, sc,
            mark, stack):
     n_contact = 0
@@ -111,7 +113,7 @@ def _sweep(mode, pairs, reps, pos, rot, V, off, cnt, adjp, adj, P, poff, pcnt, r
                     check += delta + 1e-3 * (nx + 2 * ny + 3 * nz) + cx + 2 * cy + 3 * cz
     return n_contact, check
 
-@nb.njit(cache=True)
+@nb.njit(cache=False)
 def _stages(upto, pairs, reps, pos, rot, V, off, cnt, adjp, adj, G, sc, mark, stack, counts):
     """The patch of each contact up to stage ``upto`` (0 basis, 1 cap A, 2 cap B, 3 extreme
     polygons, 4 intersection, 5 centroid), from its geometry ``G`` (n, delta, support
