@@ -136,10 +136,10 @@ def whole_run(preset: str, restitution: float, softening: float | None, threads:
     heap at rest) at Table 8 run ``RUN``'s frictions with both restitutions at
     ``restitution``, its springs softened by ``softening`` (None: the preset's), on
     ``threads`` threads: the compiled loop's wall time [s] and the run's responses."""
-    import dem
+    from graincal.protocol import _run_with_retry
     from graincal.setup import maize_setup
 
-    setup = maize_setup(2, preset)
+    setup = replace(maize_setup(2, preset), threads=threads)
     soft = setup.preset.softening_funnel if softening is None else softening
     point = {"dynamic_friction_pp": 0.25, "dynamic_friction_pw": 0.35,
              "restitution_pp": restitution, "restitution_pw": restitution}
@@ -147,8 +147,7 @@ def whole_run(preset: str, restitution: float, softening: float | None, threads:
     rig = setup.funnel
     scene = rig.scene(setup.template, setup.material, setup.wall, pp, pw,
                       softening_factor=soft, laws=setup.contact_laws, seed=1)
-    raw = dem.run(scene, rig.run_spec(seed=1, threads=threads, skin=setup.skin,
-                                      safe_fraction=setup.safe_fraction(point, funnel=True)))
+    raw, _ = _run_with_retry(scene, rig, setup, point, 1, "numba")  # the protocol's own run
     m = rig.measure(raw)
     return {"wall_s": float(raw.attrs["loop_wall_time"]),
             "time_step": float(raw.attrs["time_step"]), "softening": soft, "aor_deg": float(m["aor_deg"]), "end_s": float(raw["time"][-1]),
