@@ -146,13 +146,14 @@ class Preset:
 #: normal law, drop test and screening, with the paper's 0.45 kg in the funnel (a discharge
 #: window of :data:`LEAST_WINDOW_PER_KG` times the load, 4.32 s; a run ends once its heap is at
 #: rest, so only the slow ones use it), funnel springs softened 100x instead of 1000x, the
-#: engine's default rounding radius of 0.22 mm, and the static friction limit tested afresh at every step
-#: (``slip_memory`` 0), the switch rule under which the static coefficients' main effects on
-#: the AoR are those of Rocky's Table 6 (the likelier of the two rules on those data, not a
-#: proven one), its funnel run at 0.4 of the critical step instead of 0.2 (on Table 8's nine
-#: runs the AoR and the discharge time did not move beyond a seed's scatter, and the funnel's
-#: responses do not resolve the restitution the longer step biases by 1-2%: Table 7's CP and
-#: CB effects are not significant). A funnel run costs about 500-900 s on one core.
+#: engine's default rounding radius of 0.22 mm, and the static friction limit tested afresh at
+#: every step (``slip_memory`` 0), the switch rule under which the static coefficients' main
+#: effects on the AoR are those of Rocky's Table 6 (the likelier of the two rules on those data,
+#: not a proven one), its funnel run at 0.4 of the critical step instead of 0.2 (on Table 8's
+#: nine runs the AoR and the discharge time did not move beyond a seed's scatter, and the
+#: funnel's responses do not resolve the restitution the longer step biases by 1-2%: Table 7's
+#: CP and CB effects are not significant). A funnel run costs about 300 s on a free core, about
+#: three times that at a restitution of 0.1 (``benchmarks/funnel_speed.py``).
 PRESETS: dict[str, Preset] = {
     "quick": Preset("quick", array_distance=1.5e-3, softening_drop=0.01,
                     softening_funnel=0.001, polygon_tolerance=0.5e-3, rounding_radius=0.6e-3,
