@@ -13,11 +13,11 @@ Each is run on 1 and on 2 threads, and with the ``patch_reuse`` values of ``--re
 are kernel-steps per second of wall time (``loop_wall_time``, compile excluded), the ratio is
 against the first row of the bed, and the run's work counts (``attrs["work_*"]``) are printed
 per kernel-step. ``--lammps`` times the same beds on the LAMMPS backend (the kernel as a clump of
-spheres, 1 MPI rank; the whole call's wall time). ``--full`` also times one whole run of the rig (fill,
-discharge and heap, about half an hour on one core). ``--whole PRESET`` instead times whole
-funnel runs as the protocol makes them (the preset's kernel, load, rig and step; the
-compiled loop's wall time), at Table 8 run 4's frictions, each restitution of ``--restitution``
-(both contacts) and each softening of ``--softening``.
+spheres, 1 MPI rank; the whole call's wall time). ``--full`` also times one whole run of the rig
+(fill, discharge and heap, about half an hour on one core). ``--whole PRESET`` instead times whole
+funnel runs as the protocol makes them (the preset's kernel, load, rig and step; the compiled
+loop's wall time), at Table 8 run 4's frictions, each restitution of ``--restitution`` (both
+contacts) and each softening of ``--softening``.
 
 Run::
 
@@ -150,7 +150,8 @@ def whole_run(preset: str, restitution: float, softening: float | None, threads:
     raw, _ = _run_with_retry(scene, rig, setup, point, 1, "numba")  # the protocol's own run
     m = rig.measure(raw)
     return {"wall_s": float(raw.attrs["loop_wall_time"]),
-            "time_step": float(raw.attrs["time_step"]), "softening": soft, "aor_deg": float(m["aor_deg"]), "end_s": float(raw["time"][-1]),
+            "time_step": float(raw.attrs["time_step"]), "softening": soft,
+            "end_s": float(raw["time"][-1]), "aor_deg": float(m["aor_deg"]),
             "discharge_s": float(m["discharge_s"]), "status": m.attrs.get("status")}
 
 
@@ -181,8 +182,8 @@ def main(argv=None) -> None:
                 r = whole_run(args.whole, e, None if soft == "preset" else float(soft), threads)
                 print(f"| {args.whole} | {threads} | {r['softening']:g} | {e:g} | "
                       f"{r['time_step']:.3g} s | {r['end_s']:.2f} s | {r['wall_s']:.0f} s | "
-                      f"{r['aor_deg']:.2f} deg | "
-                      f"{r['discharge_s']:.3f} s | {r['status']} |", flush=True)
+                      f"{r['aor_deg']:.2f} deg | {r['discharge_s']:.3f} s | {r['status']} |",
+                      flush=True)
         return
     state = settled_state(args.results)
     print(f"settled fill: {state.sizes['particle']} kernels, step {state.attrs['time_step']:.3g} s"
