@@ -12,14 +12,15 @@ its runs to the same folders.
 
 Run::
 
-    python benchmarks/rocky_parity.py --table 8 [--preset quick] [--runs 1,3,4,8]
+    python benchmarks/rocky_parity.py --table 8 [--preset standard] [--runs 1,3,4,8]
                                       [--seeds 2] [--workers 2] [--results DIR]
                                       [--law-parameter slip_memory=0]
 
 ``--law-parameter NAME=VALUE`` (repeatable) sets a contact-law parameter of every interaction
 on top of the preset's (``dem.available_laws`` lists the laws, each law its parameters); the
 runs then go to a folder of their own, ``<preset>+NAME<VALUE>``. ``--funnel-step-fraction F``
-runs the funnel at F of the critical step (folder ``<preset>+step<F>``).
+runs the funnel at F of the critical step (folder ``<preset>+step<F>``), and
+``--funnel-mass KG`` loads it with KG (folder ``<preset>+mass<KG>``).
 
 On Table 8, once a seed's nine runs are done, the line before the last gives the main job's
 friction solve on them (they are its response surface's 3 x 3 design) beside Table 10.
@@ -240,13 +241,30 @@ def step_variant(preset, fraction: float | None):
         raise ValueError(f"--funnel-step-fraction {fraction!r}: {exc}") from None
 
 
+def mass_variant(preset, mass: float | None):
+    """``preset`` with ``mass`` [kg] in its funnel and a discharge window of
+    :data:`graincal.setup.LEAST_WINDOW_PER_KG` times it, renamed ``<preset>+mass<mass>``
+    (unchanged for None).
+
+    Raises ValueError when ``mass`` is not a positive load of at most 2 kg.
+    """
+    from graincal.setup import LEAST_WINDOW_PER_KG
+
+    if mass is None:
+        return preset
+    if not (math.isfinite(mass) and 0.0 < mass <= 2.0):
+        raise ValueError(f"--funnel-mass {mass!r}: expected a load in (0, 2] kg")
+    funnel = {**preset.funnel, "mass": mass, "discharge_window": LEAST_WINDOW_PER_KG * mass}
+    return replace(preset, name=f"{preset.name}+mass{mass:g}", funnel=funnel)
+
+
 def main(argv: list[str] | None = None) -> int:
     from graincal.protocol import FunnelTest, run_step_campaign
-    from graincal.setup import PRESETS, maize_setup
+    from graincal.setup import DEFAULT_PRESET, PRESETS, maize_setup
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--table", type=int, choices=(6, 8), default=8)
-    ap.add_argument("--preset", choices=sorted(PRESETS), default="quick")
+    ap.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
     ap.add_argument("--runs", default="", help="comma-separated run numbers (default: all)")
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--sample", type=int, default=2, choices=(1, 2, 3))
@@ -257,10 +275,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--funnel-step-fraction", type=float, default=None, metavar="F",
                     help="the funnel runs' fraction of the critical step (default: the "
                          "preset's)")
+    ap.add_argument("--funnel-mass", type=float, default=None, metavar="KG",
+                    help="the funnel's load [kg] (default: the preset's), with a discharge "
+                         "window of graincal.setup.LEAST_WINDOW_PER_KG times it")
     a = ap.parse_args(argv)
     try:
-        preset = step_variant(law_variant(PRESETS[a.preset], a.law_parameter),
-                              a.funnel_step_fraction)
+        preset = mass_variant(step_variant(law_variant(PRESETS[a.preset], a.law_parameter),
+                                           a.funnel_step_fraction), a.funnel_mass)
     except ValueError as exc:
         ap.error(str(exc))
     if a.table == 6 and a.sample != 2:

@@ -146,6 +146,23 @@ def test_step_variant_names_its_folder_and_refuses_a_fraction_outside_0_1():
             rocky_parity.step_variant(PRESETS["fidelity"], bad)
 
 
+def test_mass_variant_loads_the_funnel_with_its_window_and_refuses_a_bad_load():
+    """The funnel's load [kg] sets the discharge window at LEAST_WINDOW_PER_KG s a kg (the
+    window that lets the slowest runs empty and their heaps settle), and the folder is named
+    after it; a load that is not in (0, 2] kg is refused before any run."""
+    from graincal.setup import LEAST_WINDOW_PER_KG, PRESETS
+
+    v = rocky_parity.mass_variant(PRESETS["quick"], 0.45)
+    assert v.name == "quick+mass0.45"
+    assert v.funnel["mass"] == 0.45
+    assert v.funnel["discharge_window"] == pytest.approx(LEAST_WINDOW_PER_KG * 0.45)
+    assert v.funnel["frame_interval"] == PRESETS["quick"].funnel["frame_interval"]
+    assert rocky_parity.mass_variant(PRESETS["quick"], None) is PRESETS["quick"]
+    for bad in (0.0, -0.1, 2.5, float("nan")):
+        with pytest.raises(ValueError, match=r"--funnel-mass .*\(0, 2\] kg"):
+            rocky_parity.mass_variant(PRESETS["quick"], bad)
+
+
 def test_fidelity_heap_of_table8_run1_stands_within_5_deg_of_rockys():
     """One DEM run of the parity benchmark: Table 8's run 1 (ppd 0.40, pbd 0.20; Rocky
     29.95 deg, 2.376 s) at the `fidelity` preset on its identified rig, sample 2.
