@@ -22,12 +22,13 @@ from .protocol import (Calibration, DropTest, FunnelTest, calibrate, calibrate_r
                        response_surface, restitution_sweep, screening, solve_friction,
                        validate)
 from .report import report_from_folder, write_report
-from .setup import PRESETS, CalibrationSetup, Preset, get_preset, maize_kernel, maize_setup
+from .setup import (DEFAULT_PRESET, PRESETS, CalibrationSetup, Preset, get_preset, maize_kernel,
+                    maize_setup)
 from .twin import build_library, library_configs, load_library, twin_observations
 
 __all__ = [
     "__version__", "Calibration", "CalibrationSetup", "DropTest", "FunnelTest", "PRESETS",
-    "Preset", "get_preset", "calibrate", "calibrate_restitution", "embedded_drop_experiment",
+    "DEFAULT_PRESET", "Preset", "get_preset", "calibrate", "calibrate_restitution", "embedded_drop_experiment",
     "embedded_funnel_experiment", "load_drop_experiment", "load_funnel_experiment",
     "maize_kernel", "maize_setup", "max_relative_error", "relative_error_table",
     "report_from_folder", "response_surface", "restitution_sweep", "screening",

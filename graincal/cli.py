@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
 import dem
 from dem import SimulationError
@@ -38,7 +39,7 @@ from . import (_engine_cache, data, diagnosis, diagnosis_report, experiments, id
 from ._netcdf import save_netcdf
 from .calibrated import calibrated_values, read_calibrated
 from .effects import EFFECTS
-from .setup import get_preset, maize_setup
+from .setup import DEFAULT_PRESET, PRESETS, get_preset, maize_setup
 
 __all__ = ["main", "build_parser"]
 
@@ -220,13 +221,36 @@ def _point_note(lib, folder: Path) -> str:
            if k in point and abs(v - point[k]) > abs(steps.get(k, 0.1)) / 2}
     if not found:
         return ""
+    ours, theirs = _calibration_preset(folder), str(lib.attrs.get("preset", "")).split("+")[0]
+    model = ""
+    if ours and theirs and ours != theirs:
+        model = (f" The library was built at the {theirs!r} preset and the calibration ran at "
+                 f"{ours!r}: its signatures are those of another model.")
     if not far:
         return (f"The calibration in {folder} is within half a Jacobian step of the library's "
-                f"calibrated point: the library applies.")
+                f"calibrated point: the library applies." if not model else
+                f"Note: the calibration in {folder} is within half a Jacobian step of the "
+                f"library's calibrated point.{model} Rebuild the library at it "
+                f"(graincal.build_library) for a diagnosis of this model.")
     return ("Note: the calibration in " + str(folder) + " differs from the library's point by "
             "more than half a Jacobian step (" + ", ".join(f"{k} {v:.3g} vs {p:.3g}" for k, (v, p)
                                                          in far.items()) +
-            "); rebuild the library at it (graincal.build_library) for a sharper diagnosis.")
+            ")." + model + " Rebuild the library at it (graincal.build_library) for a sharper "
+            "diagnosis.")
+
+
+def _calibration_preset(folder: Path) -> str:
+    """The base preset that the funnel campaigns of the calibration in ``folder`` ran at
+    (the response surface's, else the screening's campaign attrs); "" when neither says."""
+    for step in ("response_surface", "screening"):
+        f = folder / step / "campaign.nc"
+        if f.is_file():
+            try:
+                with xr.open_dataset(f) as ds:
+                    return str(ds.attrs.get("preset", "")).split("+")[0]
+            except (OSError, ValueError):
+                return ""
+    return ""
 
 
 def _twin(args: argparse.Namespace) -> int:
@@ -449,7 +473,9 @@ def _common(p: argparse.ArgumentParser, samples_default) -> None:
     p.add_argument("--material", default="maize", help="embedded material (maize)")
     p.add_argument("--samples", type=int, nargs="+", default=samples_default,
                    help="samples of the material (maize: 1-3)")
-    p.add_argument("--preset", default="quick", help="fidelity preset: quick, fidelity or paper")
+    p.add_argument("--preset", default=DEFAULT_PRESET,
+                   help=f"fidelity preset: {', '.join(sorted(PRESETS))} (default "
+                        f"{DEFAULT_PRESET})")
     p.add_argument("--density", default="particle", choices=["particle", "bulk"],
                    help="kernel density: particle (1306 kg/m^3) or Table 3's bulk density")
     p.add_argument("--backend", default="numba",

@@ -26,8 +26,8 @@ from dem.rigs import DropRig, FunnelRig
 from . import data
 from .parameters import CONTACT_TABLE, contact_parameter
 
-__all__ = ["Preset", "PRESETS", "get_preset", "CalibrationSetup", "maize_setup", "maize_kernel",
-           "CONTACT_NAMES", "LEAST_WINDOW_PER_KG"]
+__all__ = ["Preset", "PRESETS", "DEFAULT_PRESET", "get_preset", "CalibrationSetup", "maize_setup",
+           "maize_kernel", "CONTACT_NAMES", "LEAST_WINDOW_PER_KG"]
 
 #: The six contact parameters of the protocol (physics names) and their paper symbols
 #: (:data:`graincal.parameters.CONTACT_TABLE`).
@@ -154,6 +154,12 @@ class Preset:
 #: funnel's responses do not resolve the restitution the longer step biases by 1-2%: Table 7's
 #: CP and CB effects are not significant). A funnel run costs about 300 s on a free core, about
 #: three times that at a restitution of 0.1 (``benchmarks/funnel_speed.py``).
+#: ``standard`` (the default, :data:`DEFAULT_PRESET`): ``fidelity`` with ``quick``'s funnel springs
+#: (softened 1000x) and 0.6 mm rounding, the compromise of the two that the parity runs
+#: measured (``benchmarks/README.md``, rocky_parity): the paper's 0.45 kg, the stepwise switch
+#: rule and 0.4 of the critical step give most of what ``fidelity`` gains over ``quick`` (on
+#: Table 8 its heaps stand within about 1 deg of ``fidelity``'s), at about a third of its cost
+#: (a funnel run about 110 s on one core at a restitution of 0.55).
 PRESETS: dict[str, Preset] = {
     "quick": Preset("quick", array_distance=1.5e-3, softening_drop=0.01,
                     softening_funnel=0.001, polygon_tolerance=0.5e-3, rounding_radius=0.6e-3,
@@ -174,6 +180,14 @@ PRESETS["fidelity"] = replace(
     funnel={**PRESETS["quick"].funnel, "mass": _FIDELITY_LOAD,
             "discharge_window": LEAST_WINDOW_PER_KG * _FIDELITY_LOAD},
     law_parameters={"slip_memory": 0.0}, step_fraction_funnel=0.4)
+PRESETS["standard"] = replace(
+    PRESETS["fidelity"], name="standard", softening_funnel=PRESETS["quick"].softening_funnel,
+    rounding_radius=PRESETS["quick"].rounding_radius, drop=dict(PRESETS["quick"].drop),
+    funnel=dict(PRESETS["fidelity"].funnel),
+    law_parameters=dict(PRESETS["fidelity"].law_parameters))
+
+#: The preset of the CLI and of :func:`maize_setup` where none is named.
+DEFAULT_PRESET = "standard"
 
 
 def get_preset(preset: str | Preset) -> Preset:
@@ -361,7 +375,7 @@ class CalibrationSetup:
         return out
 
 
-def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
+def maize_setup(sample: int = 2, preset: str | Preset = DEFAULT_PRESET, *,
                 density: str = "particle", drop: DropRig | None = None,
                 funnel: FunnelRig | None = None, template: Any = None,
                 fixed: Mapping[str, float] | None = None,
@@ -371,7 +385,7 @@ def maize_setup(sample: int = 2, preset: str | Preset = "quick", *,
     Parameters
     ----------
     sample : {1, 2, 3}
-    preset : "quick", "paper" or a Preset
+    preset : a name in :data:`PRESETS` (default :data:`DEFAULT_PRESET`) or a Preset
     density : {"particle", "bulk"}
         Kernel density choice (see ``graincal.data.maize_sample``).
     drop, funnel : rigs, optional

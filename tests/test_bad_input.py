@@ -278,7 +278,7 @@ def test_a_backend_without_the_presets_laws_is_refused(monkeypatch, capsys, tmp_
     monkeypatch.setitem(dem.backends._FACTORIES, "partial", Partial)
     monkeypatch.setattr(dem.backends, "_INSTANCES", dict(dem.backends._INSTANCES))
     _refused(capsys, ["calibrate", "--backend", "partial", "--results", str(tmp_path)],
-             "implements the normal law 'linear_spring_dashpot'", "'quick' preset")
+             "implements the normal law 'linear_spring_dashpot'", "'standard' preset")
 
 
 @pytest.mark.parametrize("spec, expected", [

@@ -19,6 +19,7 @@ four-observable twins by chance alone.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -268,6 +269,30 @@ def test_cli_diagnose_on_the_embedded_maize_data(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "funnel|0.45 kg|aor_deg" in text
     assert (tmp_path / "diagnosis" / "maize-2.md").exists()
+
+
+def test_cli_diagnose_says_when_the_library_is_of_another_preset(library, tmp_path,
+                                                                  monkeypatch):
+    """A calibration whose funnel campaigns ran at another preset than the library's is told
+    so: the library's signatures are another model's. At its own preset and point the
+    library applies."""
+    import xarray as xr
+
+    from graincal import cli
+
+    folder = tmp_path / "maize-2"
+    (folder / "response_surface").mkdir(parents=True)
+    xr.Dataset(attrs={"preset": "standard"}).to_netcdf(folder / "response_surface" /
+                                                       "campaign.nc")
+    point = json.loads(library.attrs["point"])
+    monkeypatch.setattr(cli, "_saved_parameters", lambda f: dict(point))
+    assert cli._calibration_preset(folder) == "standard"
+    note = cli._point_note(library, folder)
+    assert note.startswith("Note:") and "built at the 'quick' preset" in note
+    assert "ran at 'standard'" in note and "Rebuild the library" in note
+    xr.Dataset(attrs={"preset": "quick+step0.4"}).to_netcdf(folder / "response_surface" /
+                                                            "campaign.nc")
+    assert cli._point_note(library, folder).endswith("the library applies.")
 
 
 @pytest.mark.xfail(strict=True, reason=(

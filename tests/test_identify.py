@@ -362,7 +362,7 @@ def test_identify_drop_refuses_a_missing_run():
 
 
 # ---------------------------------------------------------------- the shipped identification
-@pytest.mark.parametrize("preset", ["quick", "fidelity"])
+@pytest.mark.parametrize("preset", ["quick", "fidelity", "standard"])
 def test_identify_rig_cli_refits_the_shipped_campaigns_to_the_stored_rig(tmp_path, capsys,
                                                                          preset):
     from graincal import data

@@ -44,6 +44,34 @@ def test_the_fidelity_preset_simulates_the_ablations_stepwise040_funnel():
     assert ours.funnel.mass == pytest.approx(0.45)  # the paper's load [kg]
 
 
+_PARITY_SPEC = importlib.util.spec_from_file_location(
+    "rocky_parity", Path(__file__).resolve().parents[1] / "benchmarks" / "rocky_parity.py")
+rocky_parity = importlib.util.module_from_spec(_PARITY_SPEC)
+_PARITY_SPEC.loader.exec_module(rocky_parity)
+
+
+def test_the_standard_preset_is_the_parity_runs_quick_variant_and_the_default():
+    """benchmarks/README.md measures the `standard` preset through rocky_parity's variant
+    `quick+slip_memory0+step0.4+mass0.45`: the preset must be that variant in all but its name
+    (so the same kernel, springs, rounding, laws, step and load), with `fidelity`'s funnel
+    load and window and `quick`'s funnel springs and kernel. It is the default of
+    maize_setup and of the CLI."""
+    from graincal.cli import build_parser
+    from graincal.setup import DEFAULT_PRESET
+
+    variant = rocky_parity.mass_variant(rocky_parity.step_variant(
+        rocky_parity.law_variant(PRESETS["quick"], ["slip_memory=0"]), 0.4), 0.45)
+    assert variant.name == "quick+slip_memory0+step0.4+mass0.45"
+    assert replace(variant, name="standard") == PRESETS["standard"]
+    std, quick, fid = (PRESETS[n] for n in ("standard", "quick", "fidelity"))
+    assert std.funnel == fid.funnel and std.law_parameters == fid.law_parameters
+    assert (std.softening_funnel, std.rounding_radius) == (quick.softening_funnel,
+                                                           quick.rounding_radius)
+    assert DEFAULT_PRESET == "standard" and maize_setup(2).preset == std
+    args = build_parser().parse_args(["calibrate"])
+    assert args.preset == DEFAULT_PRESET
+
+
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_builds_a_funnel_scene_its_laws_accept(name):
     """The scene checks each interaction's law parameters against the laws that read them
