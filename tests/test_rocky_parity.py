@@ -163,21 +163,23 @@ def test_mass_variant_loads_the_funnel_with_its_window_and_refuses_a_bad_load():
             rocky_parity.mass_variant(PRESETS["quick"], bad)
 
 
-def test_fidelity_heap_of_table8_run1_stands_within_5_deg_of_rockys():
+def test_default_preset_heap_of_table8_run1_stands_within_5_deg_of_rockys():
     """One DEM run of the parity benchmark: Table 8's run 1 (ppd 0.40, pbd 0.20; Rocky
-    29.95 deg, 2.376 s) at the `fidelity` preset on its identified rig, sample 2.
+    29.95 deg, 2.376 s) at the default preset (`standard`) on its identified rig, sample 2.
 
-    Tolerances: over three seeds at this run `fidelity` stood 1.0 deg below Rocky (27.5,
-    29.9 and 29.6 deg), and one seed scatters about 1.5 deg r.m.s., so 5 deg is the offset
-    and 2.5 seed deviations; its discharge times were 5-10% slower than Rocky's (2.49-2.61
-    s), so 15%. The `quick` preset, 11 deg below Rocky on Table 6, reads 11-18 deg here."""
+    Tolerances: two seeds at this run stood 1.5 and 2.2 deg below Rocky (28.41 and 27.75 deg;
+    `fidelity`'s three 0.4-2.5 deg), and one seed scatters about 1.2-1.5 deg r.m.s., so 5 deg
+    is the offset and two seed deviations; their discharge times were within 1% of Rocky's
+    (2.394 and 2.357 s), and a seed scatters by about 3%, so 10%. The `quick` preset (0.25 kg),
+    11 deg below Rocky on Table 6, reads 11-18 deg here."""
     from dataclasses import replace
 
     from graincal.protocol import FunnelTest
-    from graincal.setup import maize_setup
+    from graincal.setup import DEFAULT_PRESET, maize_setup
 
     design, targets = rocky_parity.parity_design(8, [1], 1)
-    setup = replace(maize_setup(2, "fidelity"), threads=2)
+    setup = replace(maize_setup(2, DEFAULT_PRESET), threads=2)
+    assert setup.funnel.mass == pytest.approx(0.45)  # the paper's load: no scaling
     point = {k: float(design[k].values[0]) for k in design.graincal.factors}
     assert point["dynamic_friction_pp"] == pytest.approx(0.40)
     assert point["dynamic_friction_pw"] == pytest.approx(0.20)
@@ -186,4 +188,4 @@ def test_fidelity_heap_of_table8_run1_stands_within_5_deg_of_rockys():
     rocky_aor = float(targets["angle_of_repose"].sel(run=1))
     rocky_dis = 1e-3 * float(targets["discharge_time"].sel(run=1))
     assert abs(float(out["aor_deg"]) - rocky_aor) < 5.0
-    assert float(out["discharge_s"]) == pytest.approx(rocky_dis, rel=0.15)
+    assert float(out["discharge_s"]) == pytest.approx(rocky_dis, rel=0.10)
