@@ -28,12 +28,12 @@ from .twin import build_library, library_configs, load_library, twin_observation
 
 __all__ = [
     "__version__", "Calibration", "CalibrationSetup", "DropTest", "FunnelTest", "PRESETS",
-    "DEFAULT_PRESET", "Preset", "get_preset", "calibrate", "calibrate_restitution", "embedded_drop_experiment",
-    "embedded_funnel_experiment", "load_drop_experiment", "load_funnel_experiment",
-    "maize_kernel", "maize_setup", "max_relative_error", "relative_error_table",
-    "report_from_folder", "response_surface", "restitution_sweep", "screening",
-    "solve_friction", "validate", "write_report", "Diagnosis", "SignatureModel", "diagnose",
-    "load_observations", "maize_observations", "save_observations", "write_diagnosis_report",
-    "EFFECTS", "Effect", "apply_effects", "build_library", "library_configs", "load_library",
-    "twin_observations",
+    "DEFAULT_PRESET", "Preset", "get_preset", "calibrate", "calibrate_restitution",
+    "embedded_drop_experiment", "embedded_funnel_experiment", "load_drop_experiment",
+    "load_funnel_experiment", "maize_kernel", "maize_setup", "max_relative_error",
+    "relative_error_table", "report_from_folder", "response_surface", "restitution_sweep",
+    "screening", "solve_friction", "validate", "write_report", "Diagnosis", "SignatureModel",
+    "diagnose", "load_observations", "maize_observations", "save_observations",
+    "write_diagnosis_report", "EFFECTS", "Effect", "apply_effects", "build_library",
+    "library_configs", "load_library", "twin_observations",
 ]

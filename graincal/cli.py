@@ -221,7 +221,7 @@ def _point_note(lib, folder: Path) -> str:
            if k in point and abs(v - point[k]) > abs(steps.get(k, 0.1)) / 2}
     if not found:
         return ""
-    ours, theirs = _calibration_preset(folder), str(lib.attrs.get("preset", "")).split("+")[0]
+    ours, theirs = _calibration_preset(folder), data.base_preset(str(lib.attrs.get("preset", "")))
     model = ""
     if ours and theirs and ours != theirs:
         model = (f" The library was built at the {theirs!r} preset and the calibration ran at "
@@ -247,7 +247,7 @@ def _calibration_preset(folder: Path) -> str:
         if f.is_file():
             try:
                 with xr.open_dataset(f) as ds:
-                    return str(ds.attrs.get("preset", "")).split("+")[0]
+                    return data.base_preset(str(ds.attrs.get("preset", "")))
             except (OSError, ValueError):
                 return ""
     return ""
