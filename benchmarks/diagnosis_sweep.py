@@ -15,12 +15,16 @@ of the base model plus the top effect (``Diagnosis.crossval``) is within its
 99% bound ("closed"; for no effect: of the base model plus the best-ranked one).
 
 Strength scale 1 is the DEM twin run itself (the effect at its reference
-strength, seeds the library never used). Other scales are semi-synthetic:
+strength, seeds the library never used). With ``--folds`` every DEM run of an effect
+stands as its twin in turn, the others making its signature
+(``graincal.twin.leave_one_run_out``: four DEM twins an effect in a library of three
+signature runs, and four no-effect twins from the base runs), so a cell counts
+``--seeds`` noise draws on each of them. Other scales are semi-synthetic:
 the twin's base run plus the scale times the twin's DEM-measured change (no DEM
 run exists at those strengths); they show where the effect stops being
 detectable.
 
-    python benchmarks/diagnosis_sweep.py [--library PATH] [--seeds 40]
+    python benchmarks/diagnosis_sweep.py [--library PATH] [--seeds 40] [--folds]
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ import numpy as np
 from scipy import stats
 
 from graincal.diagnosis import SignatureModel, diagnose
-from graincal.twin import load_library, twin_observations
+from graincal.twin import leave_one_run_out, load_library, twin_observations
 
 
 def main() -> None:
@@ -41,14 +45,25 @@ def main() -> None:
     ap.add_argument("--library")
     ap.add_argument("--seeds", type=int, default=40)
     ap.add_argument("--scales", default="0.25,0.5,0.75,1.0,1.5")
+    ap.add_argument("--folds", action="store_true",
+                    help="every DEM run of an effect (its signature runs and its twin) stands "
+                         "as the twin in turn")
     a = ap.parse_args()
     lib = load_library(a.library)
-    model = SignatureModel.from_library(lib)
     scales = [float(x) for x in a.scales.split(",")]
     twins = [c["name"] for c in json.loads(lib.attrs["configs"]) if c["role"] == "twin"]
+    cases: dict[str, list] = {name: [] for name in twins}
+    if a.folds:
+        for name, _, fold in leave_one_run_out(lib):
+            cases[name].append((fold, SignatureModel.from_library(fold)))
+    else:
+        model = SignatureModel.from_library(lib)
+        cases = {name: [(lib, model)] for name in twins}
     t0 = time.perf_counter()
+    runs = sum(len(v) for v in cases.values())
     print(f"library: {lib.attrs.get('material')} preset {lib.attrs.get('preset')}, "
-          f"{a.seeds} noise seeds per cell; hit % ranked / joint (closed %)")
+          f"{runs} DEM twins, {a.seeds} noise seeds each per cell; "
+          f"hit % ranked / joint (closed %)")
     print(f"{'twin':45s}" + "".join(f"  x{s:<14g}" for s in scales))
     total = hits = 0
     joint: dict[str, int] = {"single": 0, "single_n": 0, "pair": 0, "pair_n": 0,
@@ -66,9 +81,9 @@ def main() -> None:
                 cells.append("        -  ")
                 continue
             h = hj = c = 0
-            for s in range(a.seeds):
-                d = diagnose(twin_observations(lib, name, seed=1000 + s, strength_scale=sc),
-                             model)
+            draws = [(fl, m, s) for fl, m in cases[name] for s in range(a.seeds)]
+            for fl, m, s in draws:
+                d = diagnose(twin_observations(fl, name, seed=1000 + s, strength_scale=sc), m)
                 h += d.top == expect
                 found = d.found
                 if kind == "none":
@@ -88,13 +103,14 @@ def main() -> None:
                     key = "+".join(found) or "nothing"
                     found_as.setdefault(hidden, {}).setdefault(key, 0)
                     found_as[hidden][key] += 1
+            n = len(draws)
             if sc == 1.0:
-                total += a.seeds
+                total += n
                 hits += h
                 joint[kind] += hj
-                joint[f"{kind}_n"] += a.seeds
-            cells.append(f"{100 * h / a.seeds:3.0f} / {100 * hj / a.seeds:3.0f} "
-                         f"({100 * c / a.seeds:3.0f})")
+                joint[f"{kind}_n"] += n
+            cells.append(f"{100 * h / n:3.0f} / {100 * hj / n:3.0f} "
+                         f"({100 * c / n:3.0f})")
         print(f"{name:45s}" + "".join(f"  {x:15s}" for x in cells))
     print(f"\nhit rate at the DEM twins' own strength (scale 1): {100 * hits / total:.1f}% "
           f"of {total} blind diagnoses")

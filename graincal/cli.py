@@ -1,7 +1,7 @@
 """The ``graincal`` command line.
 
 ``graincal calibrate`` (no arguments) calibrates sample 2 of the embedded
-maize data on our DEM engine at the ``quick`` preset: the restitution sweeps
+maize data on our DEM engine at the default ``standard`` preset: the restitution sweeps
 on the drop rig, the screening and the response surface on the funnel, and
 the joint AoR + discharge-time solve, then writes the report. ``graincal
 validate`` runs a calibrated model at the conditions of the user's
@@ -326,7 +326,7 @@ def _twin(args: argparse.Namespace) -> int:
         point = json.loads(lib.attrs["point"])
         cfg = {"name": "twin:custom", "role": "twin", "effects": effects, "delta": {},
                "tests": ("drop", "funnel")}
-        # the library's own model, rig and loads (the shipped one: the hand-chosen rig)
+        # the library's own model, rig and loads (the shipped one: standard, identified rig)
         setup = twin.library_setup(lib)
         _compile_note("graincal twin", "numba", [setup])
         one = twin.build_library(setup, point, Path(args.results) / "twin_runs",

@@ -18,8 +18,9 @@ observation table.
 run) and :func:`summarise_library` turns the campaigns into a Dataset of
 observables per configuration. The library shipped with the package
 (``graincal/data/effect_library.nc``) was built by
-``python benchmarks/effect_library.py`` (the quick preset, sample 2 at its
-quick calibration), which records how long it took.
+``python benchmarks/effect_library.py`` (the default ``standard`` preset on its identified
+rig, sample 2 at its main job's calibration, three runs a signature, the paper's loads), which
+records how long its runs took.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from .setup import CalibrationSetup
 __all__ = ["LIBRARY_MASSES", "PLATES", "QUANTITIES", "base_steps", "library_configs",
            "build_library", "library_masses", "library_setup",
            "summarise_library", "load_library", "merge_libraries", "twin_observations", "LibraryRun",
+           "leave_one_run_out",
            "PAPER_SCATTER", "bin_std", "simulation_scatter"]
 
 #: Funnel loads of the library [kg].
@@ -78,9 +80,10 @@ PAPER_SCATTER: dict[str, tuple[float, str]] = {
 #: Quantities whose run-to-run scatter is pooled relative to their mean (simulation_scatter).
 _REL = {"discharge_s", "t50_s", "heap_radius", "kernel_mass"}
 
-#: Step of each base parameter for the Jacobian at the shipped library's point (the quick
-#: calibration, whose pbd sits at its upper bound 0.5: hence -0.1); :func:`base_steps`
-#: chooses the signs for another point.
+#: Step of each base parameter for the Jacobian where a library does not record its own (a
+#: point whose pbd sits at its upper bound 0.5, as the quick calibration's did: hence -0.1);
+#: :func:`base_steps` chooses the signs for a given point (the shipped library: pbd +0.1 from
+#: the standard calibration's 0.200).
 BASE_STEPS: dict[str, float] = {"restitution_pw": 0.1, "restitution_pp": 0.1,
                                 "dynamic_friction_pp": 0.1, "dynamic_friction_pw": -0.1}
 #: Which tests a base parameter is stepped on (the restitutions' effect on the funnel was
@@ -94,7 +97,7 @@ def base_steps(point: Mapping[str, float] | None = None) -> dict[str, float]:
     """The Jacobian's step of each base parameter at ``point``: the size of
     :data:`BASE_STEPS`, upward unless that leaves the parameter's calibration range
     (:attr:`graincal.parameters.ContactParameter.calibration_range`), then downward.
-    None: :data:`BASE_STEPS` itself (the shipped library's steps).
+    None: :data:`BASE_STEPS` itself.
 
     Raises ValueError when ``point`` lacks a base parameter or a step fits neither way.
     """
@@ -426,7 +429,8 @@ def library_setup(library: xr.Dataset) -> CalibrationSetup:
     """The calibration setup a library of an embedded maize sample was built on: its sample,
     preset and rig (the identified one or the hand-chosen one, whichever has the library's
     recorded funnel outlet and drop height), with one thread. A library that does not record
-    its setup (the shipped one) was built on sample 2's hand-chosen rig.
+    its setup (those built before libraries recorded it) was built on sample 2's hand-chosen
+    rig.
 
     Raises ValueError when the library's setup is not one that ``maize_setup`` makes."""
     from .setup import PRESETS, maize_setup
@@ -518,6 +522,55 @@ def simulation_scatter(library: xr.Dataset) -> np.ndarray:
         dof = float(np.sum(np.maximum(n - 1, 0)))
         s = math.sqrt(np.nansum(dev**2) / dof) if dof > 0 else math.nan
         out[sel] = s * np.abs(mean[sel]) if name in _REL else s
+    return out
+
+
+def leave_one_run_out(library: xr.Dataset) -> list[tuple[str, int, xr.Dataset]]:
+    """Every run of the library that can stand as a twin, with the library left without it.
+
+    An effect with signature runs (``s:<effect>``, ``s:<effect>#1``, ...) and a twin run
+    (``twin:<effect>``) has one DEM run more than its signature needs: each of them in turn
+    becomes the twin and the others the signature replicates, so the twin's seed is never one
+    the model saw. The base replicates (``base#k``) and ``twin:none`` are rotated the same
+    way. Twins with no signature of their own (a pair) are kept once, as built.
+
+    Returns
+    -------
+    list of (twin, fold, library)
+        ``twin`` is the twin configuration's name in ``library`` (``twin:<effect>``,
+        ``twin:none``, ...), ``fold`` the index of the run that stands as the twin in its
+        group (0: the built twin), and ``library`` the relabelled Dataset, whose
+        ``twin_observations(library, twin)`` is that run.
+    """
+    names = [str(c) for c in library["config"].values]
+    role = [str(r) for r in library["role"].values]
+    cfgs = {c["name"]: c for c in json.loads(library.attrs["configs"])}
+    out: list[tuple[str, int, xr.Dataset]] = []
+    for twin_name in [n for n, r in zip(names, role) if r == "twin"]:
+        hidden = twin_name.split(":", 1)[1]
+        if hidden == "none":
+            group = [n for n, r in zip(names, role) if r == "base"]
+        else:
+            group = [n for n, r in zip(names, role)
+                     if r == "signature" and n.split("#")[0] == f"s:{hidden}"]
+        if not group:
+            out.append((twin_name, 0, library))
+            continue
+        runs = [twin_name] + group            # fold 0: the twin as built
+        model_role = "base" if hidden == "none" else "signature"
+        for k in range(len(runs)):
+            order = [runs[k]] + runs[:k] + runs[k + 1:]   # the twin first, then the model's
+            rename = dict(zip(order, [twin_name] + group))
+            new_role = {old: ("twin" if new == twin_name else model_role)
+                        for old, new in rename.items()}
+            lib = library.assign_coords(config=[rename.get(n, n) for n in names],
+                                        role=("config", [new_role.get(n, r)
+                                                         for n, r in zip(names, role)]))
+            moved = [dict(cfgs.get(n, {"name": n}), **({"name": rename[n], "role": new_role[n]}
+                                                       if n in rename else {}))
+                     for n in names]
+            lib.attrs = dict(library.attrs, configs=json.dumps(moved))
+            out.append((twin_name, k, lib))
     return out
 
 

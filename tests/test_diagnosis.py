@@ -5,7 +5,7 @@ Two kinds of twin:
 - an analytic stand-in (tests/_diagnosis_helpers.py): a linear model with
   known signatures and scatter, so the statistics are tested alone;
 - the shipped DEM effect library (graincal/data/effect_library.nc, built by
-  benchmarks/effect_library.py on our engine at the quick preset): the twin
+  benchmarks/effect_library.py on our engine at the standard preset): the twin
   runs are DEM runs with the effect switched on, from seeds the diagnosis's
   model never saw, plus noise at the paper's scatter.
 
@@ -242,39 +242,12 @@ def library():
     return load_library()
 
 
-def test_shipped_library_is_complete_and_its_signatures_stand_out(library):
-    from graincal.twin import PAPER_SCATTER
-
-    model = SignatureModel.from_library(library)
-    assert np.all(np.isfinite(model.y0)), "a base observable has no finite value"
-    # every effect's change at its reference strength ("a strength that matters") stands
-    # out of a twin's noise by more than 3 stds over all observables together (the norm of
-    # the standardised shifts): two runs' scatter (the signature run's and the twin's)
-    # and the paper's scatter of a 3-repeat mean
-    s_exp = np.array([PAPER_SCATTER[q][0] * (abs(y) if PAPER_SCATTER[q][1] == "rel" else 1)
-                      for q, y in zip(model.quantity, model.y0)])
-    noise = np.sqrt(2 * model.sim_sd**2 + model.var_y0 + s_exp**2 / 3)
-    for e, info in model.effects.items():
-        shift = np.abs(model.signatures[e].to_numpy() * info["reference"])
-        assert math.sqrt(np.nansum((shift / noise) ** 2)) > 3, e
-
-
-#: Effects the shipped library cannot identify at their reference strength, with the evidence
-#: (strict: a library or a diagnosis that starts finding them fails these marks).
-NOT_IDENTIFIED = {
-    "stiffness_softening": "ten times softer springs change no observable beyond the scatter: "
-                           "its twin run and its signature run disagree (best dBIC < 0)",
-}
-#: Effects found whose leave-one-load-out gap does not come within the noise (chi-square 99%)
-NOT_CLOSED = {
-    "rolling_resistance": "found, and the held-out chi-square falls 2.6-fold (112 to 43 on 12 "
-                          "observables) but stays above 26.2: one signature run is too noisy "
-                          "for the 0.1 kg AoR",
-    "shape_mixture": "found; held-out chi-square 47 to 29 on 12, bound 26.2",
-    "particle_density": "found (the kernel mass pins it); its 0.3 kg signature is unknown (the "
-                        "denser-packed load did not empty within the 1.9 s window) and the "
-                        "held-out chi-square was within the noise before (14 on 8)",
-    "stiffness_softening": NOT_IDENTIFIED["stiffness_softening"],
+#: Effects whose change at the reference strength does not stand out of a twin's noise in the
+#: shipped library, with the evidence (strict: a library where it does fails the mark).
+NOT_STANDING_OUT = {
+    "shape_mixture": "all ellipsoids move no observable beyond the scatter at standard: the norm "
+                     "of its standardised shifts is 1.4 (its largest move, -0.67 deg of AoR at "
+                     "0.9 kg over three runs, is 1.8 standard errors)",
 }
 
 
@@ -282,12 +255,72 @@ def _marks(effect, table):
     return [pytest.mark.xfail(strict=True, reason=table[effect])] if effect in table else []
 
 
-#: The effects the shipped library has signatures of (it predates the cohesion effect).
-SHIPPED = [c["name"].split(":", 1)[1] for c in json.loads(load_library().attrs["configs"])
-           if c["role"] == "signature"]
+#: The effects the shipped library has signatures of (each signature run three times).
+SHIPPED = sorted({c["name"].split(":", 1)[1].split("#")[0]
+                  for c in json.loads(load_library().attrs["configs"])
+                  if c["role"] == "signature"})
 
 
-@pytest.mark.parametrize("effect", [pytest.param(e, marks=_marks(e, NOT_IDENTIFIED))
+def test_shipped_library_is_complete():
+    lib = load_library()
+    model = SignatureModel.from_library(lib)
+    assert np.all(np.isfinite(model.y0)), "a base observable has no finite value"
+    assert set(SHIPPED) == set(EFFECTS), "the library lacks a registered effect's signature"
+    assert all(info["replicates"] == 3 for info in model.effects.values())
+    # the library's own model: the default preset on its identified rig at the paper's loads
+    assert lib.attrs["preset"] == "standard"
+    assert sorted(set(np.round(model.mass[np.isfinite(model.mass)], 2))) == [0.45, 0.6, 0.9]
+
+
+@pytest.mark.parametrize("effect", [pytest.param(e, marks=_marks(e, NOT_STANDING_OUT))
+                                    for e in SHIPPED])
+def test_shipped_signature_stands_out_of_the_noise(library, effect):
+    from graincal.twin import PAPER_SCATTER
+
+    model = SignatureModel.from_library(library)
+    # the effect's change at its reference strength ("a strength that matters") stands out of
+    # a twin's noise by more than 3 stds over all observables together (the norm of the
+    # standardised shifts): two runs' scatter (the signature's and the twin's) and the
+    # paper's scatter of a 3-repeat mean
+    s_exp = np.array([PAPER_SCATTER[q][0] * (abs(y) if PAPER_SCATTER[q][1] == "rel" else 1)
+                      for q, y in zip(model.quantity, model.y0)])
+    noise = np.sqrt(2 * model.sim_sd**2 + model.var_y0 + s_exp**2 / 3)
+    shift = np.abs(model.signatures[effect].to_numpy() * model.effects[effect]["reference"])
+    assert math.sqrt(np.nansum((shift / noise) ** 2)) > 3
+
+
+#: Effects the shipped library does not rank first on their own twin at the reference
+#: strength, with the evidence (``benchmarks/diagnosis_sweep.py --folds``: four DEM twins an
+#: effect, 20 noise draws each; strict).
+NOT_RANKED = {
+    "size_distribution": "ranked first but not supported (dBIC 4.7 < 6): the twin's 0.6 kg "
+                         "funnel clogged (no_discharge), so with 0.9 kg held out only the 0.45 "
+                         "kg load and the drops are fitted; over the fold twins it is ranked "
+                         "first in 57 of 80 draws",
+    "shape_mixture": NOT_STANDING_OUT["shape_mixture"],
+    "rolling_resistance": "its funnel signature (AoR +3.2 deg, discharge +15% at 0.45 kg) is "
+                          "nearly that of a ppd step and its p-p drop signature that of a "
+                          "restitution step, so the refitted base takes half of it (fitted "
+                          "strength 0.076 of 0.15); the outlet (dBIC 31.2) and cohesion (30.4) "
+                          "then fit the rest better than it does (26.0), and the outlet is "
+                          "ranked first in 56 of 80 fold draws",
+    "stiffness_softening": "ten times softer springs move only the 0.9 kg heap (-1.9 deg), which "
+                           "is held out: no gap on the fit conditions, ranked first in none of "
+                           "80 fold draws",
+    "cohesion": "ranked first but not supported (dBIC 5.3 < 6): this twin run's 0.45 kg heap "
+                "rises by 3.7 deg where the signature's runs rose by 4.5; ranked first in 46 "
+                "of 80 fold draws",
+}
+#: Effects whose held-out (leave-one-load-out) gap does not come within the noise
+#: (chi-square 99%) once the top effect is added.
+NOT_CLOSED = {
+    "shape_mixture": NOT_STANDING_OUT["shape_mixture"],
+    "rolling_resistance": NOT_RANKED["rolling_resistance"],
+    "stiffness_softening": NOT_RANKED["stiffness_softening"],
+}
+
+
+@pytest.mark.parametrize("effect", [pytest.param(e, marks=_marks(e, NOT_RANKED))
                                     for e in SHIPPED])
 def test_dem_twin_ranks_the_hidden_effect_first(library, effect):
     d = diagnose(twin_observations(library, f"twin:{effect}", seed=1), library)
@@ -312,12 +345,44 @@ def test_dem_twin_without_effect_reports_nothing_significant(library):
     assert not d.significant_gap and d.top is None
 
 
+def test_leave_one_run_out_rotates_each_effects_runs_through_the_twin(library):
+    """Each run of an effect's group (its three signature runs and its twin) stands as the
+    twin once, with the other three as the signature; the base runs and the no-effect twin
+    rotate the same way; a twin with no signature of its own (the pair) stays as built."""
+    from graincal.twin import leave_one_run_out
+
+    folds = leave_one_run_out(library)
+    by = {}
+    for name, k, lib in folds:
+        by.setdefault(name, []).append(lib)
+    assert len(by["twin:none"]) == 4 and len(by["twin:outlet_diameter"]) == 4
+    assert len(by["twin:rolling_resistance+outlet_diameter"]) == 1
+    seen = {float(lib["value"].sel(config="twin:outlet_diameter",
+                                   key="funnel|0.45 kg|discharge_s"))
+            for lib in by["twin:outlet_diameter"]}
+    runs = [float(library["value"].sel(config=c, key="funnel|0.45 kg|discharge_s"))
+            for c in ("twin:outlet_diameter", "s:outlet_diameter", "s:outlet_diameter#1",
+                      "s:outlet_diameter#2")]
+    assert seen == set(runs)
+    for lib in by["twin:outlet_diameter"]:
+        m = SignatureModel.from_library(lib)
+        assert m.effects["outlet_diameter"]["replicates"] == 3
+        twin = float(lib["value"].sel(config="twin:outlet_diameter",
+                                      key="funnel|0.45 kg|discharge_s"))
+        sig = [float(lib["value"].sel(config=c, key="funnel|0.45 kg|discharge_s"))
+               for c in ("s:outlet_diameter", "s:outlet_diameter#1", "s:outlet_diameter#2")]
+        assert twin not in sig and sorted(sig + [twin]) == sorted(runs)
+    # the no-effect folds keep three base runs, so the model's mean and scatter stay defined
+    for lib in by["twin:none"]:
+        assert int((lib["role"].values == "base").sum()) == 3
+
+
 @pytest.mark.xfail(strict=True, reason=(
-    "the pair twin (rolling resistance 0.15 + outlet +1.5 mm) ranks the outlet first: by the "
-    "library's signatures the rolling resistance is the larger (norm of its standardised shifts "
-    "13 against 5.2), but the pair run keeps little of it (AoR at 0.3 kg 24.1 deg where the "
-    "signatures add to 27.7; the effect twin alone gave 23.0 against its signature run's 27.6): "
-    "one signature run per effect is too noisy to separate two effects"))
+    "the pair twin (rolling resistance 0.15 + the outlet's change at half strength) is "
+    "diagnosed as nothing: the two effects' discharge changes cancel (rolling resistance "
+    "+15%, half the outlet's about -10%: the pair's 0.45 kg discharge is the base's), and "
+    "the rolling resistance's heap and drop changes are taken by the refitted ppd and "
+    "restitution (see NOT_RANKED)"))
 def test_dem_twin_with_two_effects_finds_the_larger(library):
     # rolling resistance at its reference strength and the outlet at half of its own:
     # the rolling resistance's change is the larger by the library's signatures
@@ -326,14 +391,18 @@ def test_dem_twin_with_two_effects_finds_the_larger(library):
     assert d.top == "rolling_resistance"
 
 
-def test_embedded_maize_diagnosis_locates_the_aor_gap(library):
-    # the quick calibration could not reach the measured AoR (28.5 deg): its best was
-    # about 20 deg, at the ppd bound. The diagnosis must find that residual.
+def test_embedded_maize_diagnosis_finds_the_heap_the_calibration_cannot_reach(library):
+    # sample 2's lab heap (28.52 deg) stands above the calibrated model's at 0.45 kg, where the
+    # friction solve's best reachable AoR at the discharge target was 27.98 deg: the AoR's
+    # residual is positive, and the effect that explains the data best lifts the heap
     d = diagnose(maize_observations(2), library)
     r = d.residuals.set_index("observable")
-    assert bool(r.loc["funnel|0.45 kg|aor_deg", "significant"])
     assert r.loc["funnel|0.45 kg|aor_deg", "residual"] > 0
-    assert bool(r.loc["funnel|0.45 kg|aor_deg", "extrapolated"])
+    assert not bool(r.loc["funnel|0.45 kg|aor_deg", "extrapolated"])
+    model = SignatureModel.from_library(library)
+    top = d.ranking.iloc[0]
+    lift = model.signatures[top["effect"]].loc["funnel|0.45 kg|aor_deg"] * top["strength"]
+    assert lift > 0
 
 
 # ------------------------------------------------------------------ CLI
@@ -348,7 +417,7 @@ def test_cli_twin_then_diagnose_writes_the_report(analytic, tmp_path, capsys):
     assert main(["diagnose", "--observations", str(out), "--library", str(lib), "--results",
                  str(tmp_path)]) == 0
     text = capsys.readouterr().out
-    assert "Which: rolling_resistance explains the gap best" in text
+    assert "rolling_resistance explains it best" in text
     md = (tmp_path / "diagnosis" / "twin.md").read_text()
     for fig in ("twin_residuals.png", "twin_signatures.png", "twin_holdout.png"):
         assert fig in md and (tmp_path / "diagnosis" / fig).stat().st_size > 5000
@@ -365,7 +434,9 @@ def test_cli_diagnose_on_the_embedded_maize_data(tmp_path, capsys):
 
     assert main(["diagnose", "--results", str(tmp_path)]) == 0
     text = capsys.readouterr().out
-    assert "funnel|0.45 kg|aor_deg" in text
+    assert text.startswith("Where: ") and "Jointly" in text
+    residuals = pd.read_csv(tmp_path / "diagnosis" / "maize-2_residuals.csv")
+    assert "funnel|0.45 kg|aor_deg" in set(residuals["observable"])
     assert (tmp_path / "diagnosis" / "maize-2.md").exists()
 
 
@@ -380,24 +451,19 @@ def test_cli_diagnose_says_when_the_library_is_of_another_preset(library, tmp_pa
 
     folder = tmp_path / "maize-2"
     (folder / "response_surface").mkdir(parents=True)
-    xr.Dataset(attrs={"preset": "standard"}).to_netcdf(folder / "response_surface" /
-                                                       "campaign.nc")
+    xr.Dataset(attrs={"preset": "quick"}).to_netcdf(folder / "response_surface" /
+                                                    "campaign.nc")
     point = json.loads(library.attrs["point"])
     monkeypatch.setattr(cli, "_saved_parameters", lambda f: dict(point))
-    assert cli._calibration_preset(folder) == "standard"
+    assert cli._calibration_preset(folder) == "quick"
     note = cli._point_note(library, folder)
-    assert note.startswith("Note:") and "built at the 'quick' preset" in note
-    assert "ran at 'standard'" in note and "Rebuild the library" in note
-    xr.Dataset(attrs={"preset": "quick+step0.4"}).to_netcdf(folder / "response_surface" /
-                                                            "campaign.nc")
+    assert note.startswith("Note:") and "built at the 'standard' preset" in note
+    assert "ran at 'quick'" in note and "Rebuild the library" in note
+    xr.Dataset(attrs={"preset": "standard"}).to_netcdf(folder / "response_surface" /
+                                                       "campaign.nc")
     assert cli._point_note(library, folder).endswith("the library applies.")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the library was built before the tangential law stopped scaling a sliding force above "
-    "its trial force; its base point has pbd 0.5 above pbs 0.4, so the rerun moves 4 of 150 "
-    "kernels by a bin (with the earlier law it reproduces: measured); the library is to be "
-    "rebuilt on the fixed model"))
 def test_shipped_library_reproduces_on_this_engine(library):
     """The library is our engine's output, not numbers typed in: rerunning its first base
     drop run (plate p-w) with the recorded seed gives the same bin histogram. The rig
@@ -406,13 +472,12 @@ def test_shipped_library_reproduces_on_this_engine(library):
     seed-to-seed scatter of the average bin number is several times larger)."""
     import json
 
-    import graincal
-    from graincal.twin import PLATES, LibraryRun
+    from graincal.twin import PLATES, LibraryRun, library_setup
 
     cfgs = json.loads(library.attrs["configs"])
     key = "drop|p-w|avg_bin"
     seed = int(library["seed"].sel(config="base#0", key=key))
-    setup = graincal.maize_setup(2, str(library.attrs["preset"]), rig="chosen")   # its rig
+    setup = library_setup(library)      # the model and identified rig it was built on
     point = json.loads(library.attrs["point"])
     out = LibraryRun(setup, point, cfgs, "drop")({"config": 0, "plate": PLATES.index("p-w")},
                                                  seed)
