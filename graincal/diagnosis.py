@@ -899,9 +899,10 @@ def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held, second
         r0 = ranking.loc[0]
         tie = "" if distinguished else (f"; not distinguished from {ranking.loc[1, 'effect']} "
                                         f"(dBIC {ranking.loc[1, 'dbic']:.1f})")
-        parts.append(f"Which: after recalibrating the four parameters a significant gap "
-                     f"remains (chi-square p = {gap_p:.2g}); {top} explains it best "
-                     f"({r0['parameter']} = "
+        left = ("a significant gap remains" if gap_p < ALPHA else
+                "no significant gap remains by the chi-square")
+        parts.append(f"Which: after recalibrating the four parameters {left} (p = "
+                     f"{gap_p:.2g}); by BIC, {top} explains the data best ({r0['parameter']} = "
                      f"{r0['strength']:.3g} {r0['unit']}, dBIC = {r0['dbic']:.1f}, Bayes factor "
                      f"{r0['bayes_factor']:.3g}){tie}.")
         if second is not None:

@@ -417,7 +417,7 @@ def test_cli_twin_then_diagnose_writes_the_report(analytic, tmp_path, capsys):
     assert main(["diagnose", "--observations", str(out), "--library", str(lib), "--results",
                  str(tmp_path)]) == 0
     text = capsys.readouterr().out
-    assert "rolling_resistance explains it best" in text
+    assert "rolling_resistance explains the data best" in text
     md = (tmp_path / "diagnosis" / "twin.md").read_text()
     for fig in ("twin_residuals.png", "twin_signatures.png", "twin_holdout.png"):
         assert fig in md and (tmp_path / "diagnosis" / fig).stat().st_size > 5000
