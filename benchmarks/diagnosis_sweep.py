@@ -52,8 +52,8 @@ def main() -> None:
     lib = load_library(a.library)
     scales = [float(x) for x in a.scales.split(",")]
     twins = [c["name"] for c in json.loads(lib.attrs["configs"]) if c["role"] == "twin"]
-    cases: dict[str, list] = {name: [] for name in twins}
     if a.folds:
+        cases: dict[str, list] = {name: [] for name in twins}
         for name, _, fold in leave_one_run_out(lib):
             cases[name].append((fold, SignatureModel.from_library(fold)))
     else:

@@ -63,7 +63,7 @@ def main() -> None:
     ap.add_argument("--calibration", type=Path, default=None,
                     help="the main job's sample folder with restitution.nc and friction.nc "
                          "(default: benchmarks/calibrate_runs/PRESET/maize-SAMPLE)")
-    ap.add_argument("--signature-replicates", type=int, default=None,
+    ap.add_argument("--signature-replicates", type=int, default=3,
                     help="runs of each signature (default: 3)")
     ap.add_argument("--effects", default=None,
                     help="comma-separated effects the library covers (default: every "
@@ -83,7 +83,7 @@ def main() -> None:
     setup = graincal.maize_setup(a.sample, a.preset)
     folder = a.calibration or HERE / "calibrate_runs" / a.preset / f"maize-{a.sample}"
     point, masses = calibrated_point(folder), PAPER_MASSES
-    configs = library_configs(signature_replicates=a.signature_replicates or 3,
+    configs = library_configs(signature_replicates=a.signature_replicates,
                               point=point, effects=effects)
     shipped = (a.preset, a.sample) == (SHIPPED_PRESET, SHIPPED_SAMPLE)
     out = a.out or str(data / ("effect_library.nc" if shipped else
