@@ -261,8 +261,8 @@ SHIPPED = sorted({c["name"].split(":", 1)[1].split("#")[0]
                   if c["role"] == "signature"})
 
 
-def test_shipped_library_is_complete():
-    lib = load_library()
+def test_shipped_library_is_complete(library):
+    lib = library
     model = SignatureModel.from_library(lib)
     assert np.all(np.isfinite(model.y0)), "a base observable has no finite value"
     assert set(SHIPPED) == set(EFFECTS), "the library lacks a registered effect's signature"
