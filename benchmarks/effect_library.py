@@ -14,6 +14,11 @@ after a kill).
     python benchmarks/effect_library.py --results benchmarks/effect_library_runs/standard_maize-2
     python benchmarks/effect_library.py --sample 1 --workers 1 --results results/lib_standard_1
 
+A build started with another count of Jacobian or signature replicates resumes only with that
+count (``--jacobian-replicates 1`` for the shipped library's first build and sample 1's); the
+extra replicates are then built with ``--only`` into a folder of their own, on seeds of their
+own (``--seed``), and merged.
+
 prints the wall time and writes the summary. A run that
 blows up twice is repeated from another seed (``graincal.twin.LibraryRun``); rerunning the same
 command re-evaluates runs recorded as failed. ``--only NAMES --results OTHER_FOLDER`` builds
@@ -65,6 +70,13 @@ def main() -> None:
                          "(default: benchmarks/calibrate_runs/PRESET/maize-SAMPLE)")
     ap.add_argument("--signature-replicates", type=int, default=3,
                     help="runs of each signature (default: 3)")
+    ap.add_argument("--jacobian-replicates", type=int, default=3,
+                    help="runs of each Jacobian step (default: 3; the shipped library's first "
+                         "build had 1, and a build resumes only with the count it started with)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="base seed of the campaigns (run k of the drop campaign gets seed + k, "
+                         "of the funnel campaign seed + 100000 + k); an --only build into "
+                         "another folder needs seeds the first build did not use")
     ap.add_argument("--effects", default=None,
                     help="comma-separated effects the library covers (default: every "
                          "registered one); a build resumes only with the list it started with")
@@ -84,6 +96,7 @@ def main() -> None:
     folder = a.calibration or HERE / "calibrate_runs" / a.preset / f"maize-{a.sample}"
     point, masses = calibrated_point(folder), PAPER_MASSES
     configs = library_configs(signature_replicates=a.signature_replicates,
+                              jacobian_replicates=a.jacobian_replicates,
                               point=point, effects=effects)
     shipped = (a.preset, a.sample) == (SHIPPED_PRESET, SHIPPED_SAMPLE)
     out = a.out or str(data / ("effect_library.nc" if shipped else
@@ -98,7 +111,7 @@ def main() -> None:
           + f"; loads {', '.join(f'{m:g}' for m in masses)} kg; {len(configs)} configurations")
     t0 = time.perf_counter()
     lib = build_library(setup, point, a.results, configs=configs, executor=a.workers,
-                        tests=a.tests.split(","), masses=masses)
+                        tests=a.tests.split(","), masses=masses, seed=a.seed)
     wall = time.perf_counter() - t0
     lib.attrs["build_wall_s"] = wall
     lib.attrs["build_command"] = (f"python benchmarks/effect_library.py --preset {a.preset} "

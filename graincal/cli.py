@@ -222,9 +222,10 @@ def _library(args: argparse.Namespace) -> int:
     _check_material(args)
     preflight.maize_samples(args.samples)
     folder = preflight.results_folder(args.results)
-    if args.signature_replicates < 1:
-        raise ValueError(f"The '--signature-replicates' option must be a whole number >= 1. "
-                         f"Got {args.signature_replicates} instead.")
+    for opt in ("signature_replicates", "jacobian_replicates"):
+        if getattr(args, opt) < 1:
+            raise ValueError(f"The '--{opt.replace('_', '-')}' option must be a whole number "
+                             f">= 1. Got {getattr(args, opt)} instead.")
     masses = tuple(sorted({preflight.funnel_mass(m, "--masses", "graincal library")
                            for m in args.masses}))
     if args.effects:
@@ -241,8 +242,8 @@ def _library(args: argparse.Namespace) -> int:
             raise ValueError(f"The calibration in {sample} ran at the {ran!r} preset; its "
                              f"library must be built on the same model: pass --preset {ran}.")
         configs_for[s] = (point, twin.library_configs(
-            signature_replicates=args.signature_replicates, point=point,
-            effects=args.effects))
+            signature_replicates=args.signature_replicates,
+            jacobian_replicates=args.jacobian_replicates, point=point, effects=args.effects))
     setups, executor = _setups_and_executor(args, "graincal library")
     for setup, s in zip(setups, args.samples):
         point, configs = configs_for[s]
@@ -586,6 +587,8 @@ def build_parser() -> argparse.ArgumentParser:
     _common(b, [2])
     b.add_argument("--signature-replicates", type=int, default=3,
                    help="runs of each effect's signature (default 3)")
+    b.add_argument("--jacobian-replicates", type=int, default=3,
+                   help="runs of each calibrated parameter's Jacobian step (default 3)")
     b.add_argument("--masses", type=float, nargs="+", default=[0.45, 0.60, 0.90],
                    help="funnel loads [kg] (default: the paper's 0.45 0.60 0.90)")
     b.add_argument("--effects", nargs="+", help="effects to cover (default: all registered)")

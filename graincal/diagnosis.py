@@ -75,7 +75,7 @@ from typing import Any, Sequence
 import numpy as np
 import pandas as pd
 import xarray as xr
-from scipy import stats
+from scipy import special, stats
 from scipy.optimize import lsq_linear
 
 from .effects import EFFECTS
@@ -85,7 +85,7 @@ from .twin import BASE_STEPS, QUANTITIES, bin_std, load_library, simulation_scat
 
 __all__ = ["SignatureModel", "Diagnosis", "diagnose", "load_observations",
            "maize_observations", "simulation_scatter", "BASE_BOUNDS", "SUPPORT_DBIC",
-           "DISTINCT_DBIC", "ALPHA", "PRIOR_INCLUSION", "MAX_EFFECTS", "FOUND_PROBABILITY"]
+           "DISTINCT_DBIC", "ALPHA", "PRIOR_INCLUSION", "MAX_EFFECTS", "FOUND_PROBABILITY", "TAIL_DOF"]
 
 #: Ranges the recalibration may move the calibrated parameters (the library's base
 #: parameters) in: the protocol's own
@@ -106,6 +106,9 @@ PRIOR_INCLUSION = 0.05
 MAX_EFFECTS = 2
 #: Posterior probability above which an effect is found (the median probability model).
 FOUND_PROBABILITY = 0.5
+#: Quantities whose fits use a Student-t likelihood, with its degrees of freedom (the others
+#: are Gaussian): see :func:`diagnose`'s ``tails``.
+TAIL_DOF: dict[str, float] = {}
 #: Quantities that grow with the funnel load (a constant discharge rate, Beverloo's law):
 #: extrapolated linearly in the load beyond the library's loads; the others keep the
 #: nearest load's value there.
@@ -214,6 +217,14 @@ def maize_observations(sample: int = 2) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------ the model
+def _replicate_mean(runs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per key, the number of replicate runs (rows) with a value and their mean (NaN where
+    none has one)."""
+    n_ok = np.isfinite(runs).sum(axis=0)
+    total = np.where(np.isfinite(runs), runs, 0.0).sum(axis=0)
+    return n_ok, np.where(n_ok > 0, total / np.maximum(n_ok, 1), np.nan)
+
+
 @dataclass
 class SignatureModel:
     """The calibrated model, linear around its calibrated point, from an effect library.
@@ -274,14 +285,15 @@ class SignatureModel:
         keys = list(library["key"].values.astype(str))
         jac, vjac = {}, {}
         for p, step in steps.items():
-            name = f"d:{p}"
-            if name not in names:
+            # the step's runs: d:<parameter> and its replicates d:<parameter>#k, averaged
+            rows = [i for i, n in enumerate(names)
+                    if role[i] == "jacobian" and n.split("#")[0] == f"d:{p}"]
+            if not rows:
                 continue
-            d = val[list(names).index(name)]
-            j = (d - y0) / step
-            stepped = np.isfinite(d)
-            jac[p] = np.where(stepped, j, 0.0)
-            vjac[p] = np.where(stepped, (sd**2 + var0) / step**2, 0.0)
+            n_ok, d = _replicate_mean(val[rows])
+            stepped = n_ok > 0
+            jac[p] = np.where(stepped, (d - y0) / step, 0.0)
+            vjac[p] = np.where(stepped, (sd**2 / np.maximum(n_ok, 1) + var0) / step**2, 0.0)
         sig, vsig = {}, {}
         cfgs = {c["name"]: c for c in json.loads(library.attrs["configs"])}
         for e, info in effects.items():
@@ -290,10 +302,7 @@ class SignatureModel:
                     if role[i] == "signature" and n.split("#")[0] == f"s:{e}"]
             if not rows:
                 continue
-            runs = val[rows]
-            n_ok = np.isfinite(runs).sum(axis=0)
-            total = np.where(np.isfinite(runs), runs, 0.0).sum(axis=0)
-            d = np.where(n_ok > 0, total / np.maximum(n_ok, 1), np.nan)
+            n_ok, d = _replicate_mean(val[rows])
             # the strength the signature runs were made at (the registry's reference when
             # built)
             first = names[rows[0]]
@@ -432,6 +441,27 @@ def _variance(d: dict, var_exp: np.ndarray, used: list[int], dth: np.ndarray,
             + (d["varS"] * s**2).sum(axis=1))
 
 
+def _loglik(r: np.ndarray, var: np.ndarray, nu: np.ndarray) -> float:
+    """Log-likelihood of residuals ``r`` of variances ``var``: Gaussian where ``nu`` is
+    infinite, else Student's t with ``nu`` degrees of freedom and scale sqrt(var)."""
+    t = np.isfinite(nu)
+    out = float(-0.5 * np.sum(r[~t]**2 / var[~t] + np.log(2 * math.pi * var[~t])))
+    if t.any():
+        n, v = nu[t], var[t]
+        out += float(np.sum(special.gammaln((n + 1) / 2) - special.gammaln(n / 2)
+                            - 0.5 * np.log(n * math.pi * v)
+                            - (n + 1) / 2 * np.log1p(r[t]**2 / (n * v))))
+    return out
+
+
+def _tail_dof(obs: pd.DataFrame) -> np.ndarray:
+    """Degrees of freedom of each observation's likelihood (``obs["tail_dof"]``, set by
+    :func:`diagnose`; infinite, i.e. Gaussian, without it)."""
+    if "tail_dof" in obs:
+        return obs["tail_dof"].to_numpy(float)
+    return np.full(len(obs), math.inf)
+
+
 def _fit(model: SignatureModel, obs: pd.DataFrame,
          effect: str | Sequence[str] | None) -> Fit:
     names = _effects_tuple(effect)
@@ -439,6 +469,8 @@ def _fit(model: SignatureModel, obs: pd.DataFrame,
     obs = obs[known].reset_index(drop=True)
     d = model.design(obs, names)
     y = obs["mean"].to_numpy(float)
+    nu = _tail_dof(obs)
+    heavy = np.isfinite(nu)
     var_exp = obs["std"].to_numpy(float) ** 2 / obs["repeats"].to_numpy(float)
     params = d["params"]
     used = [j for j, p in enumerate(params) if np.any(d["J"][:, j] != 0)]
@@ -450,21 +482,28 @@ def _fit(model: SignatureModel, obs: pd.DataFrame,
         lo.append(float(b[0]))
         hi.append(float(b[1]))
     lo_a, hi_a = np.array(lo, float), np.array(hi, float)
-    nu = len(used)
+    npar = len(used)
     x = np.zeros(A.shape[1])
-    for _ in range(4):        # the variance depends on the fitted values: iterate
-        w = 1.0 / np.sqrt(_variance(d, var_exp, used, x[:nu], x[nu:]))
+    # the variance depends on the fitted values, and a Student-t observation's weight on its
+    # residual (iteratively reweighted least squares): iterate
+    for _ in range(8 if heavy.any() else 4):
+        var = _variance(d, var_exp, used, x[:npar], x[npar:])
+        u = np.ones(len(y))
+        if heavy.any():
+            r = y - d["y0"] - (A @ x if A.shape[1] else 0.0)
+            u[heavy] = (nu[heavy] + 1) / (nu[heavy] + r[heavy]**2 / var[heavy])
+        w = np.sqrt(u / var)
         if A.shape[1]:
             x = lsq_linear(A * w[:, None], (y - d["y0"]) * w, bounds=(lo_a, hi_a)).x
-    var = _variance(d, var_exp, used, x[:nu], x[nu:])
+    var = _variance(d, var_exp, used, x[:npar], x[npar:])
     pred = d["y0"] + (A @ x if A.shape[1] else 0.0)
     r = y - pred
     chi2 = float(np.sum(r**2 / var))
-    ll = float(-0.5 * np.sum(r**2 / var + np.log(2 * math.pi * var)))
+    ll = _loglik(r, var, nu)
     dth = {params[j]: float(x[i]) for i, j in enumerate(used)}
-    st = {e: float(x[nu + k]) for k, e in enumerate(names)}
+    st = {e: float(x[npar + k]) for k, e in enumerate(names)}
     label = names[0] if len(names) == 1 else (names or None)
-    return Fit(label, dth, float(x[nu]) if names else 0.0, chi2, ll, len(y), A.shape[1],
+    return Fit(label, dth, float(x[npar]) if names else 0.0, chi2, ll, len(y), A.shape[1],
                pred, np.sqrt(var), st, known)
 
 
@@ -587,7 +626,8 @@ def _label(r) -> str:
 
 def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | None = None, *,
              holdout: Sequence[str] | str | None = "auto",
-             effects: Sequence[str] | None = None) -> Diagnosis:
+             effects: Sequence[str] | None = None,
+             tails: dict[str, float] | None = None) -> Diagnosis:
     """Diagnose the gap between a calibrated model and observations.
 
     Parameters
@@ -602,6 +642,9 @@ def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | 
         holds out nothing (then "how far" is not measured).
     effects : list of str, optional
         Effects to consider (default: every effect of the library).
+    tails : dict, optional
+        Quantity -> degrees of freedom of a Student-t likelihood for that quantity's
+        observations in the fits (default :data:`TAIL_DOF`; ``{}``: Gaussian throughout).
 
     Returns
     -------
@@ -612,6 +655,12 @@ def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | 
     model = library if isinstance(library, SignatureModel) else \
         SignatureModel.from_library(library)
     obs = _check_observations(observations, "diagnose")
+    tails = dict(TAIL_DOF if tails is None else tails)
+    bad = {q: v for q, v in tails.items() if not (isinstance(v, (int, float)) and v > 0)}
+    if bad:
+        raise ValueError(f"diagnose: tails must map quantities to degrees of freedom > 0 "
+                         f"(math.inf: Gaussian); got {bad}.")
+    obs = obs.assign(tail_dof=[float(tails.get(q, math.inf)) for q in obs["quantity"]])
     names = list(effects) if effects is not None else list(model.signatures.columns)
     unknown = [e for e in names if e not in model.signatures.columns]
     if unknown:

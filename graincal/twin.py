@@ -122,7 +122,8 @@ def base_steps(point: Mapping[str, float] | None = None) -> dict[str, float]:
 def library_configs(*, replicates: int = 3, twins: bool = True,
                     pair: tuple[str, str] | None = ("rolling_resistance", "outlet_diameter"),
                     signature_replicates: int = 1, point: Mapping[str, float] | None = None,
-                    effects: Sequence[str] | None = None) -> list[dict[str, Any]]:
+                    effects: Sequence[str] | None = None,
+                    jacobian_replicates: int = 1) -> list[dict[str, Any]]:
     """The configurations of a library build.
 
     Returns dicts with ``name``, ``role`` (``base``, ``jacobian``, ``signature``,
@@ -131,7 +132,9 @@ def library_configs(*, replicates: int = 3, twins: bool = True,
     effect at its reference strength again on other seeds, and ``pair``: its
     first effect at the reference strength with the second at half of its own.
     ``signature_replicates`` runs each signature that many times on other seeds
-    (``s:<effect>``, ``s:<effect>#1``, ...; the diagnosis averages them), and ``point``
+    (``s:<effect>``, ``s:<effect>#1``, ...; the diagnosis averages them),
+    ``jacobian_replicates`` each Jacobian step the same way (``d:<parameter>``,
+    ``d:<parameter>#1``, ...), and ``point``
     (the calibrated point) sets the Jacobian steps' signs (:func:`base_steps`); ``effects``
     (default: every registered one, in the registry's order) the effects it covers.
     """
@@ -141,17 +144,18 @@ def library_configs(*, replicates: int = 3, twins: bool = True,
         raise ValueError(f"library_configs: unknown effects {unknown}; registered: "
                          f"{list(EFFECTS)}.")
     chosen = [EFFECTS[e] for e in names]
-    if replicates < 2 or signature_replicates < 1:
-        raise ValueError(f"library_configs: replicates must be >= 2 (the run-to-run scatter) "
-                         f"and signature_replicates >= 1; got {replicates} and "
-                         f"{signature_replicates}.")
+    if replicates < 2 or signature_replicates < 1 or jacobian_replicates < 1:
+        raise ValueError(f"library_configs: replicates must be >= 2 (the run-to-run scatter), "
+                         f"signature_replicates and jacobian_replicates >= 1; got "
+                         f"{replicates}, {signature_replicates} and {jacobian_replicates}.")
     out: list[dict[str, Any]] = []
     both = ("drop", "funnel")
     for r in range(replicates):
         out.append(dict(name=f"base#{r}", role="base", effects={}, delta={}, tests=both))
     for k, d in base_steps(point).items():
-        out.append(dict(name=f"d:{k}", role="jacobian", effects={}, delta={k: d},
-                        tests=_BASE_TESTS[k]))
+        for r in range(jacobian_replicates):
+            out.append(dict(name=f"d:{k}" + (f"#{r}" if r else ""), role="jacobian",
+                            effects={}, delta={k: d}, tests=_BASE_TESTS[k]))
     for e in chosen:
         for r in range(signature_replicates):
             out.append(dict(name=f"s:{e.name}" + (f"#{r}" if r else ""), role="signature",

@@ -33,9 +33,10 @@ def _keys():
 
 
 def analytic_library(seed: int = 0, scatter: float = 1.0,
-                     signature_replicates: int = 1) -> xr.Dataset:
+                     signature_replicates: int = 1, jacobian_replicates: int = 1) -> xr.Dataset:
     """A library of the linear stand-in (``scatter`` scales the run-to-run noise;
-    ``signature_replicates`` runs each signature that many times)."""
+    ``signature_replicates`` and ``jacobian_replicates`` run each signature and each
+    Jacobian step that many times)."""
     rng = np.random.default_rng(seed)
     keys = _keys()
     k = len(keys)
@@ -72,7 +73,8 @@ def analytic_library(seed: int = 0, scatter: float = 1.0,
         "cohesion": per("aor_deg", 10.0) + per("discharge_s", 1.5 * m) + per("avg_bin", 0.6)
                     + per("bin_std", -0.3),
     }
-    cfgs = library_configs(signature_replicates=signature_replicates)
+    cfgs = library_configs(signature_replicates=signature_replicates,
+                           jacobian_replicates=jacobian_replicates)
     val = np.zeros((len(cfgs), k))
     for i, c in enumerate(cfgs):
         y = y0.copy()

@@ -31,7 +31,7 @@ from _diagnosis_helpers import analytic_library
 from graincal.diagnosis import (SignatureModel, diagnose, load_observations,
                                 maize_observations, save_observations)
 from graincal.effects import EFFECTS
-from graincal.twin import load_library, twin_observations
+from graincal.twin import BASE_STEPS, library_configs, load_library, twin_observations
 
 
 def _chi2_ok(z) -> bool:
@@ -124,6 +124,45 @@ def test_replicated_signatures_are_averaged_with_their_variance_shrunk():
         assert np.allclose(var1 - one.var_y0[on] / eff.reference**2,
                            3 * (var3 - m.var_y0[on] / eff.reference**2), rtol=0.5,
                            equal_nan=True)
+
+
+def test_replicated_jacobian_steps_are_averaged_with_their_variance_shrunk():
+    """Three runs of each Jacobian step (d:<parameter>, d:<parameter>#1, #2): the model's
+    Jacobian is their mean change per unit step, its variance one run's scatter over three
+    (plus the base mean's), and on the noiseless stand-in it is the stand-in's own slope."""
+    lib = analytic_library(seed=5, jacobian_replicates=3)
+    m = SignatureModel.from_library(lib)
+    names = lib["config"].values.astype(str)
+    val = lib["value"].values
+    steps = json.loads(lib.attrs["base_steps"])
+    for p, step in steps.items():
+        rows = [i for i, n in enumerate(names) if n.split("#")[0] == f"d:{p}"]
+        assert len(rows) == 3
+        stepped = np.isfinite(val[rows]).all(axis=0)
+        expect = (val[rows].mean(axis=0) - m.y0) / step
+        assert np.allclose(m.jacobian[p].to_numpy()[stepped], expect[stepped])
+        assert np.all(m.jacobian[p].to_numpy()[~stepped] == 0.0)
+        assert np.allclose(m.var_jacobian[p].to_numpy()[stepped],
+                           (m.sim_sd[stepped]**2 / 3 + m.var_y0[stepped]) / step**2)
+    exact = SignatureModel.from_library(analytic_library(seed=5, scatter=1e-9,
+                                                         jacobian_replicates=3))
+    assert exact.jacobian.loc["funnel|0.2 kg|aor_deg", "dynamic_friction_pp"] == \
+        pytest.approx(25.0, rel=1e-6)
+    # a library with one run a step (as first built) gets the whole run's scatter
+    one = SignatureModel.from_library(analytic_library(seed=5))
+    p = "dynamic_friction_pp"
+    ratio = ((one.var_jacobian[p] * steps[p]**2 - one.var_y0)
+             / (m.var_jacobian[p] * steps[p]**2 - m.var_y0)).to_numpy()
+    assert np.nanmedian(ratio[np.isfinite(ratio) & (m.jacobian[p].to_numpy() != 0)]) == \
+        pytest.approx(3.0, rel=1e-9)
+
+
+def test_library_configs_refuses_no_jacobian_run():
+    with pytest.raises(ValueError, match="jacobian_replicates"):
+        library_configs(jacobian_replicates=0)
+    names = [c["name"] for c in library_configs(jacobian_replicates=2)
+             if c["role"] == "jacobian"]
+    assert names == [f"d:{p}{r}" for p in BASE_STEPS for r in ("", "#1")]
 
 
 def test_jacobian_steps_point_into_the_calibration_range():
@@ -587,6 +626,8 @@ def test_cli_library_builds_at_the_users_calibration_and_diagnose_takes_it(analy
     assert jac["d:dynamic_friction_pw"] == {
         "dynamic_friction_pw": twin.base_steps(saved)["dynamic_friction_pw"]}
     assert sum(c["name"].startswith("s:cohesion") for c in calls["configs"]) == 3
+    assert sum(c["name"].split("#")[0] == "d:dynamic_friction_pw"
+               for c in calls["configs"]) == 3
     assert (dst / "effect_library.nc").is_file()
     capsys.readouterr()
     # the stand-in library observes no kernel mass: diagnose its own twin as the measurement
@@ -601,7 +642,9 @@ def test_cli_library_builds_at_the_users_calibration_and_diagnose_takes_it(analy
                                                "must be built on the same model: pass "
                                                "--preset standard"),
                        (["--masses", "0.45", "9"], "'--masses' option of graincal library"),
-                       (["--effects", "moisture"], "unknown effects ['moisture']")):
+                       (["--effects", "moisture"], "unknown effects ['moisture']"),
+                       (["--jacobian-replicates", "0"], "'--jacobian-replicates' option must "
+                                                        "be a whole number >= 1")):
         assert main(["library", "--results", str(tmp_path), *extra]) == 2
         assert why in capsys.readouterr().err
     assert calls == {}, "a refused command ran the build"
