@@ -196,9 +196,11 @@ def _diagnose(args: argparse.Namespace) -> int:
         lib = preflight.library_file("--library", own)
     else:
         lib = preflight.library_file("--library", args.library)
-    hold = args.holdout if args.holdout else "auto"
-    if hold == ["none"]:
+    hold = args.holdout
+    if hold in (None, ["none"]):
         hold = None
+    elif hold == ["auto"]:
+        hold = "auto"
     diag = diagnosis.diagnose(obs, lib, holdout=hold, effects=args.effects)
     note = _point_note(lib, Path(args.results) / str(lib.attrs.get("material", "")))
     if note:
@@ -578,7 +580,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--library", help="effect library .nc (default: the one graincal library "
                                      "built in --results for --sample, else the shipped one)")
     d.add_argument("--holdout", nargs="+", help="conditions held out, e.g. 'funnel|0.3 kg' "
-                                                "(default: the largest funnel load; 'none')")
+                                                "or 'auto' (the largest funnel load); "
+                                                "default none: each load is left out in turn")
     d.add_argument("--effects", nargs="+", help="effects to consider (default: all)")
     d.add_argument("--results", default="results", help="results folder")
     d.set_defaults(func=_diagnose)

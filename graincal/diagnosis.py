@@ -56,11 +56,20 @@ What it reports (:func:`diagnose`, a :class:`Diagnosis`)
    probability model, Barbieri & Berger 2004). The prior odds of one effect,
    PRIOR_INCLUSION / (1 - PRIOR_INCLUSION) = 1/19, make a single effect found when its
    dBIC exceeds 2 ln 19 = 5.9, the support threshold above.
-3. **How far**: the base and the top effect's model are fitted on the
-   conditions left after the held-out ones (default: the largest funnel
-   load), and their predictions are compared with the held-out observations
-   (|z| per observable, before and after). The ranking itself uses only the
-   fitted conditions, so the held-out ones are a true test.
+3. **How far**: each funnel load is left out in turn; the base and the top effect's model
+   are refitted on the other conditions and predict it (|z| per observable, before and after:
+   ``Diagnosis.crossval``). Conditions may also be held out of everything, the ranking
+   included (``holdout``): then the base and the top effect's model, fitted without them,
+   predict them as a true test.
+
+**The likelihood.** Each observation's variance is the experiment's (std^2 / repeats) plus
+the model's (the library's run-to-run scatter at that condition,
+:func:`graincal.twin.simulation_scatter`, over its replicates, and the Jacobian's and the
+signatures' own variances times the fitted moves). Heap angles, radii and bin numbers are
+Gaussian; the times (:data:`TAIL_DOF`) follow Student's t with 4 degrees of freedom, fitted
+by iteratively reweighted least squares: a funnel run through a transient arch discharges
+20-30% slower than its siblings, which a Gaussian would take for a gap that some effect must
+explain.
 """
 
 from __future__ import annotations
@@ -108,7 +117,7 @@ MAX_EFFECTS = 2
 FOUND_PROBABILITY = 0.5
 #: Quantities whose fits use a Student-t likelihood, with its degrees of freedom (the others
 #: are Gaussian): see :func:`diagnose`'s ``tails``.
-TAIL_DOF: dict[str, float] = {}
+TAIL_DOF: dict[str, float] = {"discharge_s": 4.0, "t50_s": 4.0}
 #: Quantities that grow with the funnel load (a constant discharge rate, Beverloo's law):
 #: extrapolated linearly in the load beyond the library's loads; the others keep the
 #: nearest load's value there.
@@ -625,7 +634,7 @@ def _label(r) -> str:
 
 
 def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | None = None, *,
-             holdout: Sequence[str] | str | None = "auto",
+             holdout: Sequence[str] | str | None = None,
              effects: Sequence[str] | None = None,
              tails: dict[str, float] | None = None) -> Diagnosis:
     """Diagnose the gap between a calibrated model and observations.
@@ -636,10 +645,11 @@ def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | 
         The observation table (module docstring).
     library : Dataset or SignatureModel, optional
         The effect library (default: the shipped one, ``graincal.twin.load_library()``).
-    holdout : "auto", None, str or list of str
-        Conditions held out of the ranking and recalibration (e.g. ``"funnel|0.3 kg"``):
-        "auto" holds out the largest funnel load when at least two are observed; None
-        holds out nothing (then "how far" is not measured).
+    holdout : None, "auto", str or list of str
+        Conditions held out of the ranking and recalibration (e.g. ``"funnel|0.9 kg"``):
+        None (default) holds out nothing, and "how far" is the leave-one-load-out
+        ``crossval``; "auto" holds out the largest funnel load when at least two are
+        observed.
     effects : list of str, optional
         Effects to consider (default: every effect of the library).
     tails : dict, optional
@@ -770,7 +780,7 @@ def diagnose(observations: pd.DataFrame, library: xr.Dataset | SignatureModel | 
     crossval = _crossval(model, obs, cond, top if top is not None
                          else str(ranking.loc[0, "effect"]))
     verdict = _verdict(residuals, trends, ranking, top, distinguished, gap_p, holdout_df, held,
-                       second, second_dbic, pair_fit, inclusion, posterior)
+                       second, second_dbic, pair_fit, inclusion, posterior, crossval)
     return Diagnosis(residuals, trends, distributions, ranking, holdout_df, base.chi2, dof,
                      gap_p, top, distinguished, held, base, fits, verdict, obs, model, second,
                      second_dbic, pair_fit, crossval, posterior, inclusion)
@@ -920,7 +930,8 @@ def _pool(table: np.ndarray) -> np.ndarray:
 
 
 def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held, second=None,
-             second_dbic=math.nan, pair_fit=None, inclusion=None, posterior=None) -> str:
+             second_dbic=math.nan, pair_fit=None, inclusion=None, posterior=None,
+             crossval=None) -> str:
     sig = res[res["significant"]]
     parts = []
     if len(sig):
@@ -973,4 +984,12 @@ def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held, second
         a = np.abs(hold["z_after"]).max()
         parts.append(f"How far, on the held-out {', '.join(held)}: the largest |z| goes from "
                      f"{b:.1f} to {a:.1f} with {hold['effect'].iloc[0]} added.")
+    elif crossval is not None and len(crossval):
+        ok = np.isfinite(crossval["z_after"].to_numpy(float))
+        if ok.any():
+            b = float(np.sum(crossval["z_before"].to_numpy(float)[ok] ** 2))
+            a = float(np.sum(crossval["z_after"].to_numpy(float)[ok] ** 2))
+            parts.append(f"How far, each funnel load left out in turn and predicted from the "
+                         f"others: sum z^2 goes from {b:.1f} to {a:.1f} with "
+                         f"{crossval['effect'].iloc[0]} added ({int(ok.sum())} observables).")
     return " ".join(parts)

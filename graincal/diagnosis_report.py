@@ -147,10 +147,13 @@ def write_diagnosis_report(diag: Diagnosis, folder: str | Path, name: str = "dia
                                       "found"]]), "",
                   "The most probable subsets:", "",
                   _md(diag.posterior.head(5)), ""]
+    cross = diag.crossval is not None and len(diag.crossval)
+    if len(diag.holdout) or cross:
+        lines += ["## 3. How far", ""]
     if len(diag.holdout):
-        lines += ["## 3. How far", "", f"Held out of every fit: {', '.join(diag.held_out)}.",
+        lines += [f"Held out of every fit: {', '.join(diag.held_out)}.",
                   "", _md(diag.holdout), "", f"![held out]({figs[2].name})", ""]
-    if diag.crossval is not None and len(diag.crossval):
+    if cross:
         cv = diag.crossval
         ok = np.isfinite(cv["z_after"])
         lines += ["Leave one funnel load out (the effect chosen once, refitted per fold): "

@@ -504,29 +504,69 @@ def load_library(path: str | Path | None = None) -> xr.Dataset:
     return ds
 
 
+#: Fewest degrees of freedom of a per-condition scatter estimate (:func:`simulation_scatter`);
+#: below it, the quantity's scatter pooled over its conditions is taken.
+SCATTER_MIN_DOF = 6
+
+
+def _pooled_scatter(groups: Sequence[np.ndarray], rel: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per column, the within-group sum of squared deviations and its degrees of freedom over
+    ``groups`` (arrays of replicate runs x columns; relative to each group's mean where
+    ``rel``)."""
+    ss = np.zeros(rel.size)
+    dof = np.zeros(rel.size)
+    for x in groups:
+        if x.shape[0] < 2:
+            continue
+        ok = np.isfinite(x)
+        n = ok.sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m = np.where(ok, x, 0.0).sum(axis=0) / n
+            x = np.where(rel, x / m, x)
+            dev = x - np.where(rel, 1.0, m)
+        ss += np.where(ok & (n > 1), dev, 0.0).__pow__(2).sum(axis=0)
+        dof += np.maximum(n - 1, 0)
+    return ss, dof
+
+
 def simulation_scatter(library: xr.Dataset) -> np.ndarray:
     """Run-to-run std of one simulated run, per library key.
 
-    From the base replicates (role ``base``), pooled over the conditions of
-    each quantity: absolute for bin numbers and angles, relative to the mean
-    for times and radii (which scale with the load)."""
-    base = library["value"].values[library["role"].values == "base"].astype(float)
+    At each key (test, condition, quantity) the scatter is pooled over every group of
+    replicate runs of one configuration: the base replicates, and each signature's and each
+    Jacobian step's replicates (``s:<effect>#k``, ``d:<parameter>#k``); twins take no part.
+    Heap angles scatter several times more at a light load than at a heavy one, so one
+    scatter for every load would misjudge both. Where a key has fewer than
+    :data:`SCATTER_MIN_DOF` degrees of freedom (a library with one run a signature), the base
+    replicates pooled over the conditions of its quantity are taken instead. Absolute for
+    bin numbers and angles, relative to the group's mean for times, radii and masses (which
+    scale with the load), and then scaled by the base mean."""
+    val = library["value"].values.astype(float)
+    role = library["role"].values.astype(str)
+    names = library["config"].values.astype(str)
+    base = val[role == "base"]
     if base.shape[0] < 2:
         raise ValueError("simulation_scatter: the library needs at least two base replicates.")
-    q = library["quantity"].values
+    q = library["quantity"].values.astype(str)
+    rel = np.isin(q, list(_REL))
     mean = np.nanmean(base, axis=0)
-    out = np.full(q.size, np.nan)
+    groups: dict[tuple[str, str], list[int]] = {}
+    for i, (n, r) in enumerate(zip(names, role)):
+        if r in ("base", "signature", "jacobian"):
+            groups.setdefault((r, n.split("#")[0]), []).append(i)
+    ss, dof = _pooled_scatter([val[rows] for rows in groups.values()], rel)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        per_key = np.sqrt(ss / dof)
+    # the fallback: the base replicates pooled over each quantity's conditions
+    bss, bdof = _pooled_scatter([base], rel)
+    pooled = np.full(q.size, np.nan)
     for name in np.unique(q):
         sel = q == name
-        x = base[:, sel]
-        if name in _REL:
-            x = x / mean[sel]
-        dev = x - np.nanmean(x, axis=0)
-        n = np.isfinite(x).sum(axis=0)
-        dof = float(np.sum(np.maximum(n - 1, 0)))
-        s = math.sqrt(np.nansum(dev**2) / dof) if dof > 0 else math.nan
-        out[sel] = s * np.abs(mean[sel]) if name in _REL else s
-    return out
+        d = float(bdof[sel].sum())
+        pooled[sel] = math.sqrt(float(bss[sel].sum()) / d) if d > 0 else math.nan
+    s = np.where(dof >= SCATTER_MIN_DOF, per_key, pooled)
+    return np.where(rel, s * np.abs(mean), s)
 
 
 def leave_one_run_out(library: xr.Dataset) -> list[tuple[str, int, xr.Dataset]]:

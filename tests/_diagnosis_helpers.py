@@ -33,10 +33,10 @@ def _keys():
 
 
 def analytic_library(seed: int = 0, scatter: float = 1.0,
-                     signature_replicates: int = 1, jacobian_replicates: int = 1) -> xr.Dataset:
+                     signature_replicates: int = 3, jacobian_replicates: int = 3) -> xr.Dataset:
     """A library of the linear stand-in (``scatter`` scales the run-to-run noise;
     ``signature_replicates`` and ``jacobian_replicates`` run each signature and each
-    Jacobian step that many times)."""
+    Jacobian step that many times, three as in the shipped library)."""
     rng = np.random.default_rng(seed)
     keys = _keys()
     k = len(keys)

@@ -49,7 +49,9 @@ def analytic():
 
 @pytest.mark.parametrize("effect", list(EFFECTS))
 def test_analytic_twin_ranks_the_hidden_effect_first(analytic, effect):
-    d = diagnose(twin_observations(analytic, f"twin:{effect}", seed=3), analytic)
+    d = diagnose(twin_observations(analytic, f"twin:{effect}", seed=3), analytic,
+                 holdout="auto")
+    assert d.held_out == ["funnel|0.3 kg"]
     assert d.significant_gap
     assert d.top == effect, d.ranking[["effect", "dbic"]]
     # its fitted strength is the hidden one within 3 of its fit's standard errors: the
@@ -65,6 +67,34 @@ def test_analytic_twin_without_effect_reports_nothing_significant(analytic):
     assert not d.significant_gap
     assert d.top is None and d.supported == []
     assert "nothing significant remains" in d.verdict
+
+
+def _arched(obs: pd.DataFrame) -> pd.DataFrame:
+    """``obs`` with its 0.2 kg discharge time 25% slower, as one run through a transient arch."""
+    out = obs.copy()
+    out.loc[(out["quantity"] == "discharge_s") & (out["condition"] == "0.2 kg"), "mean"] *= 1.25
+    return out
+
+
+def test_a_heavy_tailed_likelihood_takes_one_arched_discharge_for_what_it_is():
+    """One discharge time 25% slow (about 10 of its standard deviations) on twins of the
+    analytic stand-in, 20 noise draws each. Under a Gaussian likelihood it is a gap that some
+    effect must explain: a twin with no effect finds one in nearly every draw (20 of 20 when
+    measured). Under a Student-t likelihood of 4 degrees of freedom for the times it is an
+    outlier: nothing is found in most draws (18 of 20), and a twin with the outlet changed is
+    still diagnosed as the outlet (19 of 20)."""
+    lib = analytic_library(seed=0)
+    model = SignatureModel.from_library(lib)
+    heavy = {"discharge_s": 4.0, "t50_s": 4.0}
+    null = [_arched(twin_observations(lib, "twin:none", seed=s)) for s in range(20)]
+    gauss = sum(not diagnose(o, model, tails={}).found for o in null)
+    robust = sum(not diagnose(o, model, tails=heavy).found for o in null)
+    assert gauss <= 4, gauss
+    assert robust >= 15, robust
+    outlet = [_arched(twin_observations(lib, "twin:outlet_diameter", seed=s)) for s in range(20)]
+    assert sum(diagnose(o, model, tails=heavy).top == "outlet_diameter" for o in outlet) >= 17
+    with pytest.raises(ValueError, match="degrees of freedom > 0"):
+        diagnose(null[0], model, tails={"discharge_s": 0.0})
 
 
 def test_model_averaging_finds_both_effects_of_a_pair_in_most_twins():
@@ -103,7 +133,6 @@ def test_replicated_signatures_are_averaged_with_their_variance_shrunk():
     model's signature is their mean change per unit strength, and its variance the scatter
     of one run over three (plus the base mean's), a third of one run's."""
     lib = analytic_library(seed=4, signature_replicates=3)
-    one = SignatureModel.from_library(analytic_library(seed=4))
     m = SignatureModel.from_library(lib)
     names = lib["config"].values.astype(str)
     val = lib["value"].values
@@ -118,11 +147,6 @@ def test_replicated_signatures_are_averaged_with_their_variance_shrunk():
         assert np.all(m.signatures[e].to_numpy()[~on] == 0.0)
         var3 = m.var_signatures[e].to_numpy()[on]
         assert np.allclose(var3, (m.sim_sd[on]**2 / 3 + m.var_y0[on]) / eff.reference**2,
-                           equal_nan=True)
-        # against the same library with one run a signature: a third of one run's scatter
-        var1 = one.var_signatures[e].to_numpy()[on]
-        assert np.allclose(var1 - one.var_y0[on] / eff.reference**2,
-                           3 * (var3 - m.var_y0[on] / eff.reference**2), rtol=0.5,
                            equal_nan=True)
 
 
@@ -148,13 +172,13 @@ def test_replicated_jacobian_steps_are_averaged_with_their_variance_shrunk():
                                                          jacobian_replicates=3))
     assert exact.jacobian.loc["funnel|0.2 kg|aor_deg", "dynamic_friction_pp"] == \
         pytest.approx(25.0, rel=1e-6)
-    # a library with one run a step (as first built) gets the whole run's scatter
-    one = SignatureModel.from_library(analytic_library(seed=5))
+    # with one run a step (as the shipped library was first built) a step's variance is one
+    # run's whole scatter
+    one = SignatureModel.from_library(analytic_library(seed=5, jacobian_replicates=1))
     p = "dynamic_friction_pp"
-    ratio = ((one.var_jacobian[p] * steps[p]**2 - one.var_y0)
-             / (m.var_jacobian[p] * steps[p]**2 - m.var_y0)).to_numpy()
-    assert np.nanmedian(ratio[np.isfinite(ratio) & (m.jacobian[p].to_numpy() != 0)]) == \
-        pytest.approx(3.0, rel=1e-9)
+    on = one.jacobian[p].to_numpy() != 0
+    assert np.allclose((one.var_jacobian[p] * steps[p]**2 - one.var_y0).to_numpy()[on],
+                       one.sim_sd[on]**2)
 
 
 def test_library_configs_refuses_no_jacobian_run():
@@ -332,23 +356,16 @@ def test_shipped_signature_stands_out_of_the_noise(library, effect):
 #: strength, with the evidence (``benchmarks/diagnosis_sweep.py --folds``: four DEM twins an
 #: effect, 20 noise draws each; strict).
 NOT_RANKED = {
-    "size_distribution": "ranked first but not supported (dBIC 4.7 < 6): the twin's 0.6 kg "
-                         "funnel clogged (no_discharge), so with 0.9 kg held out only the 0.45 "
-                         "kg load and the drops are fitted; over the fold twins it is ranked "
-                         "first in 57 of 80 draws",
     "shape_mixture": NOT_STANDING_OUT["shape_mixture"],
     "rolling_resistance": "its funnel signature (AoR +3.2 deg, discharge +15% at 0.45 kg) is "
                           "nearly that of a ppd step and its p-p drop signature that of a "
-                          "restitution step, so the refitted base takes half of it (fitted "
-                          "strength 0.076 of 0.15); the outlet (dBIC 31.2) and cohesion (30.4) "
-                          "then fit the rest better than it does (26.0), and the outlet is "
-                          "ranked first in 56 of 80 fold draws",
-    "stiffness_softening": "ten times softer springs move only the 0.9 kg heap (-1.9 deg), which "
-                           "is held out: no gap on the fit conditions, ranked first in none of "
-                           "80 fold draws",
-    "cohesion": "ranked first but not supported (dBIC 5.3 < 6): this twin run's 0.45 kg heap "
-                "rises by 3.7 deg where the signature's runs rose by 4.5; ranked first in 46 "
-                "of 80 fold draws",
+                          "restitution step, so the refitted base takes part of it; the outlet "
+                          "(dBIC 12.5) then edges it out (12.0, fitted strength 0.18 of 0.15), "
+                          "and over the fold twins it is ranked first in 13 of 40 draws",
+    "stiffness_softening": "the built twin's 0.9 kg run went through an arch (t50 +31%, "
+                           "discharge +11%, where the signature has -7% and -6%): a gap no "
+                           "effect fits (every dBIC < 0); over the fold twins ranked first in "
+                           "none of 40 draws (its signature is a -1.9 deg heap at 0.9 kg)",
 }
 #: Effects whose held-out (leave-one-load-out) gap does not come within the noise
 #: (chi-square 99%) once the top effect is added.
@@ -457,9 +474,19 @@ def test_cli_twin_then_diagnose_writes_the_report(analytic, tmp_path, capsys):
                  str(tmp_path)]) == 0
     text = capsys.readouterr().out
     assert "rolling_resistance explains the data best" in text
+    # nothing held out by default: "how far" is each funnel load left out in turn
+    assert "How far, each funnel load left out in turn" in text
     md = (tmp_path / "diagnosis" / "twin.md").read_text()
-    for fig in ("twin_residuals.png", "twin_signatures.png", "twin_holdout.png"):
+    assert "## 3. How far" in md and "Leave one funnel load out" in md
+    for fig in ("twin_residuals.png", "twin_signatures.png"):
         assert fig in md and (tmp_path / "diagnosis" / fig).stat().st_size > 5000
+    assert "twin_holdout.png" not in md
+    assert main(["diagnose", "--observations", str(out), "--library", str(lib), "--results",
+                 str(tmp_path), "--holdout", "auto"]) == 0
+    assert "How far, on the held-out funnel|0.3 kg" in capsys.readouterr().out
+    md = (tmp_path / "diagnosis" / "twin.md").read_text()
+    assert "twin_holdout.png" in md
+    assert (tmp_path / "diagnosis" / "twin_holdout.png").stat().st_size > 5000
     ranking = pd.read_csv(tmp_path / "diagnosis" / "twin_ranking.csv")
     assert ranking.loc[0, "effect"] == "rolling_resistance"
     # a twin the library does not hold is refused, and names the way out
