@@ -24,7 +24,12 @@ the twin's base run plus the scale times the twin's DEM-measured change (no DEM
 run exists at those strengths); they show where the effect stops being
 detectable.
 
+``--holdout`` and ``--tails`` run the diagnosis with another holdout (``auto``: the
+largest load; a condition such as ``"funnel|0.45 kg"``) or likelihood (``gauss``: Gaussian
+throughout; ``funnel``: Student-t for every funnel quantity) than its defaults.
+
     python benchmarks/diagnosis_sweep.py [--library PATH] [--seeds 40] [--folds]
+        [--scales 1] [--holdout none|auto|COND] [--tails times|gauss|funnel]
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ import time
 import numpy as np
 from scipy import stats
 
-from graincal.diagnosis import SignatureModel, diagnose
+from graincal.diagnosis import TAIL_DOF, SignatureModel, diagnose
 from graincal.twin import leave_one_run_out, load_library, twin_observations
 
 
@@ -48,7 +53,18 @@ def main() -> None:
     ap.add_argument("--folds", action="store_true",
                     help="every DEM run of an effect (its signature runs and its twin) stands "
                          "as the twin in turn")
+    ap.add_argument("--holdout", default="none",
+                    help="none (default: every load fitted), auto (the largest load) or a "
+                         "condition such as 'funnel|0.45 kg'")
+    ap.add_argument("--tails", default="times", choices=("times", "gauss", "funnel"),
+                    help="Student-t for the times (default, graincal.diagnosis.TAIL_DOF), "
+                         "Gaussian throughout, or Student-t for every funnel quantity")
     a = ap.parse_args()
+    holdout = None if a.holdout == "none" else a.holdout
+    dof = next(iter(TAIL_DOF.values()), 4.0)
+    tails = {"times": dict(TAIL_DOF), "gauss": {},
+             "funnel": {q: dof for q in ("aor_deg", "discharge_s", "t50_s", "heap_radius")}
+             }[a.tails]
     lib = load_library(a.library)
     scales = [float(x) for x in a.scales.split(",")]
     twins = [c["name"] for c in json.loads(lib.attrs["configs"]) if c["role"] == "twin"]
@@ -62,7 +78,8 @@ def main() -> None:
     t0 = time.perf_counter()
     runs = sum(len(v) for v in cases.values())
     print(f"library: {lib.attrs.get('material')} preset {lib.attrs.get('preset')}, "
-          f"{runs} DEM twins, {a.seeds} noise seeds each per cell; "
+          f"{runs} DEM twins, {a.seeds} noise seeds each per cell, holdout {a.holdout}, "
+          f"tails {a.tails}; "
           f"hit % ranked / joint (closed %)")
     print(f"{'twin':45s}" + "".join(f"  x{s:<14g}" for s in scales))
     total = hits = 0
@@ -83,7 +100,8 @@ def main() -> None:
             h = hj = c = 0
             draws = [(fl, m, s) for fl, m in cases[name] for s in range(a.seeds)]
             for fl, m, s in draws:
-                d = diagnose(twin_observations(fl, name, seed=1000 + s, strength_scale=sc), m)
+                d = diagnose(twin_observations(fl, name, seed=1000 + s, strength_scale=sc), m,
+                             holdout=holdout, tails=tails)
                 h += d.top == expect
                 found = d.found
                 if kind == "none":
