@@ -609,6 +609,12 @@ class Diagnosis:
         return float(self.posterior.loc[self.posterior["effects"] == "", "probability"].sum())
 
     @property
+    def crossval_chi2(self) -> tuple[float, float, int]:
+        """Sum of z^2 of the leave-one-load-out predictions before and after the top effect
+        is added, and the number of predictions both are known at (NaN, NaN, 0: none)."""
+        return _crossval_chi2(self.crossval)
+
+    @property
     def supported(self) -> list[str]:
         """Effects with dBIC > SUPPORT_DBIC, best first."""
         return list(self.ranking.loc[self.ranking["supported"], "effect"])
@@ -855,6 +861,16 @@ def _crossval(model: SignatureModel, obs: pd.DataFrame, cond: np.ndarray,
     return pd.DataFrame(rows)
 
 
+def _crossval_chi2(cv: pd.DataFrame | None) -> tuple[float, float, int]:
+    if cv is None or not len(cv):
+        return math.nan, math.nan, 0
+    ok = np.isfinite(cv["z_after"].to_numpy(float))
+    if not ok.any():
+        return math.nan, math.nan, 0
+    return (float(np.sum(cv["z_before"].to_numpy(float)[ok] ** 2)),
+            float(np.sum(cv["z_after"].to_numpy(float)[ok] ** 2)), int(ok.sum()))
+
+
 def _holm(p: np.ndarray) -> np.ndarray:
     n = p.size
     order = np.argsort(p)
@@ -984,12 +1000,9 @@ def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held, second
         a = np.abs(hold["z_after"]).max()
         parts.append(f"How far, on the held-out {', '.join(held)}: the largest |z| goes from "
                      f"{b:.1f} to {a:.1f} with {hold['effect'].iloc[0]} added.")
-    elif crossval is not None and len(crossval):
-        ok = np.isfinite(crossval["z_after"].to_numpy(float))
-        if ok.any():
-            b = float(np.sum(crossval["z_before"].to_numpy(float)[ok] ** 2))
-            a = float(np.sum(crossval["z_after"].to_numpy(float)[ok] ** 2))
-            parts.append(f"How far, each funnel load left out in turn and predicted from the "
-                         f"others: sum z^2 goes from {b:.1f} to {a:.1f} with "
-                         f"{crossval['effect'].iloc[0]} added ({int(ok.sum())} observables).")
+    elif _crossval_chi2(crossval)[2]:
+        b, a, n = _crossval_chi2(crossval)
+        parts.append(f"How far, each funnel load left out in turn and predicted from the "
+                     f"others: sum z^2 goes from {b:.1f} to {a:.1f} with "
+                     f"{crossval['effect'].iloc[0]} added ({n} observables).")
     return " ".join(parts)

@@ -154,12 +154,10 @@ def write_diagnosis_report(diag: Diagnosis, folder: str | Path, name: str = "dia
         lines += [f"Held out of every fit: {', '.join(diag.held_out)}.",
                   "", _md(diag.holdout), "", f"![held out]({figs[2].name})", ""]
     if cross:
-        cv = diag.crossval
-        ok = np.isfinite(cv["z_after"])
+        before, after, n = diag.crossval_chi2
         lines += ["Leave one funnel load out (the effect chosen once, refitted per fold): "
-                  f"sum z^2 {float(np.sum(cv['z_before'][ok] ** 2)):.1f} before and "
-                  f"{float(np.sum(cv['z_after'][ok] ** 2)):.1f} after, on {int(ok.sum())} "
-                  "held-out observables.", "", _md(cv), ""]
+                  f"sum z^2 {before:.1f} before and {after:.1f} after, on {n} held-out "
+                  "observables.", "", _md(diag.crossval), ""]
     path = out / f"{name}.md"
     path.write_text("\n".join(lines))
     return path

@@ -525,7 +525,7 @@ def _pooled_scatter(groups: Sequence[np.ndarray], rel: np.ndarray
             m = np.where(ok, x, 0.0).sum(axis=0) / n
             x = np.where(rel, x / m, x)
             dev = x - np.where(rel, 1.0, m)
-        ss += np.where(ok & (n > 1), dev, 0.0).__pow__(2).sum(axis=0)
+        ss += (np.where(ok & (n > 1), dev, 0.0) ** 2).sum(axis=0)
         dof += np.maximum(n - 1, 0)
     return ss, dof
 

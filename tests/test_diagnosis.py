@@ -392,6 +392,7 @@ def test_dem_twin_held_out_gap_shrinks_to_within_the_noise(library, effect):
     before = float(np.sum(cv["z_before"].to_numpy(float)[ok] ** 2))
     after = float(np.sum(cv["z_after"].to_numpy(float)[ok] ** 2))
     assert cv["effect"].iloc[0] == effect
+    assert d.crossval_chi2 == pytest.approx((before, after, int(ok.sum())))
     assert after < before
     assert _chi2_ok(cv["z_after"])
 
