@@ -330,6 +330,9 @@ def test_shipped_library_is_complete(library):
     assert np.all(np.isfinite(model.y0)), "a base observable has no finite value"
     assert set(SHIPPED) == set(EFFECTS), "the library lacks a registered effect's signature"
     assert all(info["replicates"] == 3 for info in model.effects.values())
+    steps = [str(n).split("#")[0] for n, r in zip(lib["config"].values, lib["role"].values)
+             if r == "jacobian"]
+    assert all(steps.count(f"d:{p}") == 3 for p in BASE_STEPS), steps
     # the library's own model: the default preset on its identified rig at the paper's loads
     assert lib.attrs["preset"] == "standard"
     assert sorted(set(np.round(model.mass[np.isfinite(model.mass)], 2))) == [0.45, 0.6, 0.9]
