@@ -90,7 +90,8 @@ from scipy.optimize import lsq_linear
 from .effects import EFFECTS
 from .experiments import embedded_drop_experiment, embedded_funnel_experiment
 from .parameters import contact_parameter
-from .twin import BASE_STEPS, QUANTITIES, bin_std, load_library, simulation_scatter
+from .twin import (BASE_STEPS, QUANTITIES, _replicate_mean, bin_std, load_library,
+                   simulation_scatter)
 
 __all__ = ["SignatureModel", "Diagnosis", "diagnose", "load_observations",
            "maize_observations", "simulation_scatter", "BASE_BOUNDS", "SUPPORT_DBIC",
@@ -226,14 +227,6 @@ def maize_observations(sample: int = 2) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------ the model
-def _replicate_mean(runs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per key, the number of replicate runs (rows) with a value and their mean (NaN where
-    none has one)."""
-    n_ok = np.isfinite(runs).sum(axis=0)
-    total = np.where(np.isfinite(runs), runs, 0.0).sum(axis=0)
-    return n_ok, np.where(n_ok > 0, total / np.maximum(n_ok, 1), np.nan)
-
-
 @dataclass
 class SignatureModel:
     """The calibrated model, linear around its calibrated point, from an effect library.

@@ -509,6 +509,14 @@ def load_library(path: str | Path | None = None) -> xr.Dataset:
 SCATTER_MIN_DOF = 6
 
 
+def _replicate_mean(runs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column, the number of replicate runs (rows) with a value and their mean (NaN where
+    none has one)."""
+    n_ok = np.isfinite(runs).sum(axis=0)
+    total = np.where(np.isfinite(runs), runs, 0.0).sum(axis=0)
+    return n_ok, np.where(n_ok > 0, total / np.maximum(n_ok, 1), np.nan)
+
+
 def _pooled_scatter(groups: Sequence[np.ndarray], rel: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Per column, the within-group sum of squared deviations and its degrees of freedom over
@@ -520,9 +528,8 @@ def _pooled_scatter(groups: Sequence[np.ndarray], rel: np.ndarray
         if x.shape[0] < 2:
             continue
         ok = np.isfinite(x)
-        n = ok.sum(axis=0)
+        n, m = _replicate_mean(x)
         with np.errstate(invalid="ignore", divide="ignore"):
-            m = np.where(ok, x, 0.0).sum(axis=0) / n
             x = np.where(rel, x / m, x)
             dev = x - np.where(rel, 1.0, m)
         ss += (np.where(ok & (n > 1), dev, 0.0) ** 2).sum(axis=0)
