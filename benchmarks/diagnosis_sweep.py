@@ -24,17 +24,27 @@ the twin's base run plus the scale times the twin's DEM-measured change (no DEM
 run exists at those strengths); they show where the effect stops being
 detectable.
 
+``--pairs`` (``all``, or ``a+b,c+d``) adds semi-synthetic twins of two effects at once
+(``graincal.twin.pair_folds`` with ``--folds``): twin A's run plus twin B's change from
+``twin:none``, both at the cell's scale, so three DEM runs the model never saw and their
+run-to-run variance three times one run's (``twin_observations(plus=)``, which reports it).
+They take no DEM run, and they assume the two changes add; the library's one DEM pair
+(rolling resistance + half the outlet change) is the check of that. Their table: one of the
+two ranked first / both found jointly (closed), kept out of the single-effect totals.
+
 ``--holdout`` and ``--tails`` run the diagnosis with another holdout (``auto``: the
 largest load; a condition such as ``"funnel|0.45 kg"``) or likelihood (``gauss``: Gaussian
 throughout; ``funnel``: Student-t for every funnel quantity) than its defaults.
 
     python benchmarks/diagnosis_sweep.py [--library PATH] [--seeds 40] [--folds]
         [--scales 1] [--holdout none|auto|COND] [--tails times|gauss|funnel]
+        [--pairs all|a+b,...]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 
@@ -42,7 +52,7 @@ import numpy as np
 from scipy import stats
 
 from graincal.diagnosis import TAIL_DOF, SignatureModel, diagnose
-from graincal.twin import leave_one_run_out, load_library, twin_observations
+from graincal.twin import leave_one_run_out, load_library, pair_folds, twin_observations
 
 
 def main() -> None:
@@ -59,6 +69,11 @@ def main() -> None:
     ap.add_argument("--tails", default="times", choices=("times", "gauss", "funnel"),
                     help="Student-t for the times (default, graincal.diagnosis.TAIL_DOF), "
                          "Gaussian throughout, or Student-t for every funnel quantity")
+    ap.add_argument("--pairs", default="",
+                    help="semi-synthetic twins of two effects: 'all' (every pair of the "
+                         "library's effects) or 'a+b,c+d'")
+    ap.add_argument("--pairs-only", action="store_true",
+                    help="with --pairs: only the semi-synthetic pairs' table")
     a = ap.parse_args()
     holdout = None if a.holdout == "none" else a.holdout
     dof = next(iter(TAIL_DOF.values()), 4.0)
@@ -68,6 +83,11 @@ def main() -> None:
     lib = load_library(a.library)
     scales = [float(x) for x in a.scales.split(",")]
     twins = [c["name"] for c in json.loads(lib.attrs["configs"]) if c["role"] == "twin"]
+    if a.pairs and a.pairs_only:
+        t0 = time.perf_counter()
+        _pair_sweep(lib, a.pairs, scales, a.seeds, a.folds, holdout, tails)
+        print(f"({time.perf_counter() - t0:.0f} s)")
+        return
     if a.folds:
         cases: dict[str, list] = {name: [] for name in twins}
         for name, _, fold in leave_one_run_out(lib):
@@ -146,7 +166,53 @@ def main() -> None:
     for k, v in found_as.items():
         print(f"  hidden {k:40s} -> " + ", ".join(f"{t}: {n}" for t, n in
                                                     sorted(v.items(), key=lambda x: -x[1])))
+    if a.pairs:
+        _pair_sweep(lib, a.pairs, scales, a.seeds, a.folds, holdout, tails)
     print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+def _pair_sweep(lib, spec: str, scales: list[float], seeds: int, folds: bool, holdout,
+                tails) -> None:
+    """The semi-synthetic pairs' table (module docstring)."""
+    effects = [c["name"].split(":", 1)[1] for c in json.loads(lib.attrs["configs"])
+               if c["role"] == "twin" and c["name"] != "twin:none" and "+" not in c["name"]]
+    if spec == "all":
+        pairs = list(itertools.combinations(effects, 2))
+    else:
+        pairs = [tuple(x.split("+")) for x in spec.split(",")]
+        bad = [p for p in pairs if len(p) != 2 or not set(p) <= set(effects)]
+        if bad:
+            raise SystemExit(f"--pairs: {bad} are not pairs of the library's effects "
+                             f"{effects}.")
+    print(f"\nsemi-synthetic pairs (three DEM runs each), one ranked first / both found "
+          f"jointly (closed %):")
+    print(f"{'pair':45s}" + "".join(f"  x{s:<14g}" for s in scales))
+    both = n_all = 0
+    for pa, pb in pairs:
+        cases = (pair_folds(lib, pa, pb) if folds else [(0, lib)])
+        models = [(fl, SignatureModel.from_library(fl)) for _, fl in cases]
+        cells = []
+        for sc in scales:
+            h = hj = c = 0
+            for fl, m in models:
+                for s in range(seeds):
+                    obs = twin_observations(fl, f"twin:{pa}", seed=1000 + s,
+                                            strength_scale=sc, plus={f"twin:{pb}": sc})
+                    d = diagnose(obs, m, holdout=holdout, tails=tails)
+                    h += d.top in (pa, pb)
+                    hj += pa in d.found and pb in d.found
+                    z = d.crossval["z_after"].to_numpy(float)
+                    z = z[np.isfinite(z)]
+                    c += z.size >= 2 and float(np.sum(z**2)) < stats.chi2.ppf(0.99, z.size)
+            n = len(models) * seeds
+            if sc == 1.0:
+                both += hj
+                n_all += n
+            cells.append(f"{100 * h / n:3.0f} / {100 * hj / n:3.0f} ({100 * c / n:3.0f})")
+        print(f"{pa + '+' + pb:45s}" + "".join(f"  {x:15s}" for x in cells))
+    if n_all:
+        print(f"semi-synthetic pairs, scale 1: both effects found jointly in "
+              f"{100 * both / n_all:.1f}% of {n_all}")
 
 
 if __name__ == "__main__":

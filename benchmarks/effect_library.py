@@ -84,6 +84,9 @@ def main() -> None:
                     help="the library file (default: graincal/data/effect_library.nc for the "
                          "shipped preset and sample, else effect_library_PRESET_maize-SAMPLE.nc)")
     ap.add_argument("--tests", default="drop,funnel")
+    ap.add_argument("--pairs", default="",
+                    help="more twins of two effects, both at their reference strengths "
+                         "('a+b,c+d'; built with --only twin:a+b into a folder of their own)")
     ap.add_argument("--only", help="comma-separated configuration names to build (e.g. an "
                                    "effect rerun at a new reference strength), merged into "
                                    "--out in place of the same-named ones")
@@ -95,9 +98,13 @@ def main() -> None:
     setup = graincal.maize_setup(a.sample, a.preset)
     folder = a.calibration or HERE / "calibrate_runs" / a.preset / f"maize-{a.sample}"
     point, masses = calibrated_point(folder), PAPER_MASSES
-    configs = library_configs(signature_replicates=a.signature_replicates,
-                              jacobian_replicates=a.jacobian_replicates,
-                              point=point, effects=effects)
+    try:
+        configs = library_configs(signature_replicates=a.signature_replicates,
+                                  jacobian_replicates=a.jacobian_replicates,
+                                  point=point, effects=effects,
+                                  pairs=[tuple(x.split("+")) for x in a.pairs.split(",") if x])
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
     shipped = (a.preset, a.sample) == (SHIPPED_PRESET, SHIPPED_SAMPLE)
     out = a.out or str(data / ("effect_library.nc" if shipped else
                                f"effect_library_{a.preset}_maize-{a.sample}.nc"))

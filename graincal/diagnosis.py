@@ -614,7 +614,9 @@ class Diagnosis:
 
     def summary(self) -> str:
         """A short text report."""
-        lines = [self.verdict, "", "Effect ranking (fit conditions):",
+        fitted = ("every condition" if not self.held_out else
+                  f"fitted without {', '.join(self.held_out)}")
+        lines = [self.verdict, "", f"Effect ranking ({fitted}):",
                  self.ranking[["rank", "effect", "strength", "dbic", "bayes_factor",
                                "supported"]].to_string(index=False)]
         if self.inclusion is not None and len(self.inclusion):
@@ -626,6 +628,11 @@ class Diagnosis:
             lines += ["", f"Held out: {', '.join(self.held_out)}",
                       self.holdout[["observable", "z_before", "z_after"]].to_string(index=False)]
         return "\n".join(lines)
+
+
+def _unit_suffix(unit: str) -> str:
+    """`` <unit>`` after a number, nothing for a dimensionless one ("1")."""
+    return "" if unit in ("1", "") else f" {unit}"
 
 
 def _label(r) -> str:
@@ -972,7 +979,7 @@ def _verdict(res, trends, ranking, top, distinguished, gap_p, hold, held, second
                 "no significant gap remains by the chi-square")
         parts.append(f"Which: after recalibrating the four parameters {left} (p = "
                      f"{gap_p:.2g}); by BIC, {top} explains the data best ({r0['parameter']} = "
-                     f"{r0['strength']:.3g} {r0['unit']}, dBIC = {r0['dbic']:.1f}, Bayes factor "
+                     f"{r0['strength']:.3g}{_unit_suffix(r0['unit'])}, dBIC = {r0['dbic']:.1f}, Bayes factor "
                      f"{r0['bayes_factor']:.3g}){tie}.")
         if second is not None:
             parts.append(f"A second effect adds to it: {second} (strength "

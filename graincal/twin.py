@@ -48,7 +48,7 @@ from .setup import CalibrationSetup
 __all__ = ["LIBRARY_MASSES", "PLATES", "QUANTITIES", "base_steps", "library_configs",
            "build_library", "library_masses", "library_setup",
            "summarise_library", "load_library", "merge_libraries", "twin_observations", "LibraryRun",
-           "leave_one_run_out",
+           "leave_one_run_out", "pair_folds",
            "PAPER_SCATTER", "bin_std", "simulation_scatter"]
 
 #: Funnel loads of the library [kg].
@@ -123,14 +123,16 @@ def library_configs(*, replicates: int = 3, twins: bool = True,
                     pair: tuple[str, str] | None = ("rolling_resistance", "outlet_diameter"),
                     signature_replicates: int = 1, point: Mapping[str, float] | None = None,
                     effects: Sequence[str] | None = None,
-                    jacobian_replicates: int = 1) -> list[dict[str, Any]]:
+                    jacobian_replicates: int = 1,
+                    pairs: Sequence[tuple[str, str]] = ()) -> list[dict[str, Any]]:
     """The configurations of a library build.
 
     Returns dicts with ``name``, ``role`` (``base``, ``jacobian``, ``signature``,
     ``twin``), ``effects`` (name -> strength), ``delta`` (base parameter -> step)
     and ``tests`` (which tests it runs on). Twins are the base model and each
     effect at its reference strength again on other seeds, and ``pair``: its
-    first effect at the reference strength with the second at half of its own.
+    first effect at the reference strength with the second at half of its own; ``pairs``
+    more twins of two effects, both at their reference strengths (``twin:<a>+<b>``).
     ``signature_replicates`` runs each signature that many times on other seeds
     (``s:<effect>``, ``s:<effect>#1``, ...; the diagnosis averages them),
     ``jacobian_replicates`` each Jacobian step the same way (``d:<parameter>``,
@@ -144,6 +146,13 @@ def library_configs(*, replicates: int = 3, twins: bool = True,
         raise ValueError(f"library_configs: unknown effects {unknown}; registered: "
                          f"{list(EFFECTS)}.")
     chosen = [EFFECTS[e] for e in names]
+    bad = [p for p in pairs if len(p) != 2 or p[0] == p[1] or not set(p) <= set(names)]
+    if bad:
+        raise ValueError(f"library_configs: pairs {bad} are not two different effects of "
+                         f"{names}.")
+    if pair and tuple(pair) in {tuple(p) for p in pairs}:
+        raise ValueError(f"library_configs: {pair} is the half-strength pair already; name "
+                         f"another pair in pairs.")
     if replicates < 2 or signature_replicates < 1 or jacobian_replicates < 1:
         raise ValueError(f"library_configs: replicates must be >= 2 (the run-to-run scatter), "
                          f"signature_replicates and jacobian_replicates >= 1; got "
@@ -169,6 +178,10 @@ def library_configs(*, replicates: int = 3, twins: bool = True,
             a, b = pair
             out.append(dict(name=f"twin:{a}+{b}", role="twin",
                             effects={a: EFFECTS[a].reference, b: EFFECTS[b].reference / 2},
+                            delta={}, tests=both))
+        for a, b in pairs:
+            out.append(dict(name=f"twin:{a}+{b}", role="twin",
+                            effects={a: EFFECTS[a].reference, b: EFFECTS[b].reference},
                             delta={}, tests=both))
     return out
 
@@ -576,6 +589,50 @@ def simulation_scatter(library: xr.Dataset) -> np.ndarray:
     return np.where(rel, s * np.abs(mean), s)
 
 
+def _twin_groups(library: xr.Dataset) -> dict[str, list[str]]:
+    """Per twin configuration, the DEM runs that can stand as it: the twin as built first,
+    then its effect's signature runs (``s:<effect>``, ``s:<effect>#1``, ...; for ``twin:none``
+    the base replicates). A twin with no signature of its own (a pair) has itself only."""
+    names = [str(c) for c in library["config"].values]
+    role = [str(r) for r in library["role"].values]
+    out: dict[str, list[str]] = {}
+    for twin_name in [n for n, r in zip(names, role) if r == "twin"]:
+        hidden = twin_name.split(":", 1)[1]
+        if hidden == "none":
+            group = [n for n, r in zip(names, role) if r == "base"]
+        else:
+            group = [n for n, r in zip(names, role)
+                     if r == "signature" and n.split("#")[0] == f"s:{hidden}"]
+        out[twin_name] = [twin_name] + group
+    return out
+
+
+def _rotated(library: xr.Dataset, choice: Mapping[str, int],
+             groups: Mapping[str, list[str]]) -> xr.Dataset:
+    """``library`` relabelled so that run ``choice[twin]`` of each chosen twin's group stands
+    as that twin and the group's other runs as its signature (or base) replicates."""
+    names = [str(c) for c in library["config"].values]
+    role = [str(r) for r in library["role"].values]
+    cfgs = {c["name"]: c for c in json.loads(library.attrs["configs"])}
+    rename: dict[str, str] = {}
+    new_role: dict[str, str] = {}
+    for twin_name, k in choice.items():
+        runs = groups[twin_name]
+        model_role = "base" if twin_name == "twin:none" else "signature"
+        order = [runs[k]] + runs[:k] + runs[k + 1:]   # the twin first, then the model's
+        for old, new in zip(order, runs):
+            rename[old] = new
+            new_role[old] = "twin" if new == twin_name else model_role
+    lib = library.assign_coords(config=[rename.get(n, n) for n in names],
+                                role=("config", [new_role.get(n, r)
+                                                 for n, r in zip(names, role)]))
+    moved = [dict(cfgs.get(n, {"name": n}), **({"name": rename[n], "role": new_role[n]}
+                                               if n in rename else {}))
+             for n in names]
+    lib.attrs = dict(library.attrs, configs=json.dumps(moved))
+    return lib
+
+
 def leave_one_run_out(library: xr.Dataset) -> list[tuple[str, int, xr.Dataset]]:
     """Every run of the library that can stand as a twin, with the library left without it.
 
@@ -593,52 +650,60 @@ def leave_one_run_out(library: xr.Dataset) -> list[tuple[str, int, xr.Dataset]]:
         group (0: the built twin), and ``library`` the relabelled Dataset, whose
         ``twin_observations(library, twin)`` is that run.
     """
-    names = [str(c) for c in library["config"].values]
-    role = [str(r) for r in library["role"].values]
-    cfgs = {c["name"]: c for c in json.loads(library.attrs["configs"])}
+    groups = _twin_groups(library)
     out: list[tuple[str, int, xr.Dataset]] = []
-    for twin_name in [n for n, r in zip(names, role) if r == "twin"]:
-        hidden = twin_name.split(":", 1)[1]
-        if hidden == "none":
-            group = [n for n, r in zip(names, role) if r == "base"]
-        else:
-            group = [n for n, r in zip(names, role)
-                     if r == "signature" and n.split("#")[0] == f"s:{hidden}"]
-        if not group:
+    for twin_name, runs in groups.items():
+        if len(runs) == 1:
             out.append((twin_name, 0, library))
             continue
-        runs = [twin_name] + group            # fold 0: the twin as built
-        model_role = "base" if hidden == "none" else "signature"
         for k in range(len(runs)):
-            order = [runs[k]] + runs[:k] + runs[k + 1:]   # the twin first, then the model's
-            rename = dict(zip(order, [twin_name] + group))
-            new_role = {old: ("twin" if new == twin_name else model_role)
-                        for old, new in rename.items()}
-            lib = library.assign_coords(config=[rename.get(n, n) for n in names],
-                                        role=("config", [new_role.get(n, r)
-                                                         for n, r in zip(names, role)]))
-            moved = [dict(cfgs.get(n, {"name": n}), **({"name": rename[n], "role": new_role[n]}
-                                                       if n in rename else {}))
-                     for n in names]
-            lib.attrs = dict(library.attrs, configs=json.dumps(moved))
-            out.append((twin_name, k, lib))
+            out.append((twin_name, k, _rotated(library, {twin_name: k}, groups)))
     return out
+
+
+def pair_folds(library: xr.Dataset, a: str, b: str) -> list[tuple[int, xr.Dataset]]:
+    """Folds for a semi-synthetic twin of two effects ``a`` and ``b``: in fold k, run k of
+    ``twin:a``'s group, of ``twin:b``'s and of ``twin:none``'s (:func:`leave_one_run_out`'s
+    groups) stand as those twins, so that
+    ``twin_observations(lib, f"twin:{a}", plus={f"twin:{b}": 1})`` is made of three DEM runs
+    the fold's model never saw.
+
+    Returns
+    -------
+    list of (fold, library)
+        As many folds as the smallest of the three groups has runs.
+    """
+    groups = _twin_groups(library)
+    chosen = [f"twin:{a}", f"twin:{b}", "twin:none"]
+    missing = [t for t in chosen if t not in groups]
+    if missing or a == b:
+        raise ValueError(f"pair_folds: needs two different effects with twins and twin:none; "
+                         f"missing {missing}; twins: {sorted(groups)}.")
+    n = min(len(groups[t]) for t in chosen)
+    return [(k, _rotated(library, {t: k for t in chosen}, groups)) for k in range(n)]
 
 
 def twin_observations(library: xr.Dataset, config: str, *, seed: int = 0,
                       repeats: int = 3, scatter: Mapping[str, tuple[float, str]] | None = None,
-                      strength_scale: float = 1.0) -> pd.DataFrame:
+                      strength_scale: float = 1.0,
+                      plus: Mapping[str, float] | None = None) -> pd.DataFrame:
     """Synthetic "experimental" observations from a twin configuration of the library.
 
     Each observable's mean is the twin run's value plus Gaussian noise of the
     paper's scatter over ``repeats`` repeats (std / sqrt(repeats)); its
     reported std is that scatter combined with the engine's run-to-run scatter
-    of one run (estimated from the library's base replicates), so that
-    ``std / sqrt(repeats)`` is the whole uncertainty of the twin's mean.
+    of the twin's value, so that ``std / sqrt(repeats)`` is the whole uncertainty
+    of the twin's mean.
 
     ``strength_scale`` != 1 interpolates between the twin's base run and the
     effect twin (``twin:none`` + scale x (twin - twin:none)): a semi-synthetic
     twin at another strength, for sweeps where no DEM run exists at that strength.
+    ``plus`` (other twin configuration -> scale) adds each one's change from ``twin:none``
+    times its scale: a semi-synthetic twin of several effects at once, on the assumption
+    that their changes add. Such a value is a sum of DEM runs with coefficients c_i (for a
+    pair at scale 1: +1, +1 and -1 for ``twin:none``), so its run-to-run variance is
+    sum(c_i^2) times one run's, and the reported std carries that; the drop histograms are
+    combined with the same coefficients (clipped at zero).
 
     Returns
     -------
@@ -648,15 +713,36 @@ def twin_observations(library: xr.Dataset, config: str, *, seed: int = 0,
         the drop runs, a list) where known.
     """
     sc = dict(PAPER_SCATTER if scatter is None else scatter)
-    if config not in library["config"].values:
-        raise ValueError(f"twin_observations: the library has no configuration {config!r}; "
-                         f"twins: {[c for c in library['config'].values if c.startswith('twin')]}.")
+    plus = dict(plus or {})
+    configs = list(library["config"].values)
+    for c in [config, *plus]:
+        if c not in configs:
+            raise ValueError(f"twin_observations: the library has no configuration {c!r}; "
+                             f"twins: {[x for x in configs if str(x).startswith('twin')]}.")
+    if config in plus:
+        raise ValueError(f"twin_observations: {config!r} is the twin and in plus as well.")
     v = library["value"].sel(config=config).values.astype(float)
     h = library["hist"].sel(config=config).values.astype(float)
-    if strength_scale != 1.0:
+    coef_none = 1.0
+    var_factor = 1.0
+    if strength_scale != 1.0 or plus:
+        if "twin:none" not in configs or "twin:none" in plus:
+            raise ValueError("twin_observations: a scaled or combined twin is built on "
+                             "twin:none, which the library lacks or plus names.")
         v0 = library["value"].sel(config="twin:none").values.astype(float)
+        h0 = library["hist"].sel(config="twin:none").values.astype(float)
         v = v0 + strength_scale * (v - v0)
-    sim_sd = simulation_scatter(library)
+        h = h0 + strength_scale * (h - h0)
+        coef_none -= strength_scale
+        var_factor = strength_scale**2
+        for other, t in plus.items():
+            v = v + t * (library["value"].sel(config=other).values.astype(float) - v0)
+            h = h + t * (library["hist"].sel(config=other).values.astype(float) - h0)
+            coef_none -= t
+            var_factor += t**2
+        var_factor += coef_none**2
+        h = np.clip(h, 0.0, None)
+    sim_sd = simulation_scatter(library) * math.sqrt(var_factor)
     rng = np.random.default_rng(seed)
     rows = []
     for j, key in enumerate(library["key"].values):

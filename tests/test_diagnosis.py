@@ -679,3 +679,61 @@ def test_cli_library_builds_at_the_users_calibration_and_diagnose_takes_it(analy
         assert main(["library", "--results", str(tmp_path), *extra]) == 2
         assert why in capsys.readouterr().err
     assert calls == {}, "a refused command ran the build"
+
+
+def test_a_semi_synthetic_pair_twin_adds_both_changes_and_carries_their_variance(analytic):
+    """``twin_observations(plus=)``: a twin of two effects at once is twin A plus twin B's
+    change from ``twin:none``, three runs with coefficients +1, +1 and -1, so its run-to-run
+    variance is three times one run's; a twin at half strength is 0.5 A + 0.5 none, half of
+    it. The reported std carries that (std^2 = paper^2 + repeats x factor x run^2); with the
+    paper's scatter set to zero the means are the combined runs exactly."""
+    from graincal.twin import simulation_scatter
+
+    zero = {q: (0.0, "abs") for q in ("avg_bin", "bin_std", "aor_deg", "discharge_s",
+                                      "t50_s", "heap_radius", "kernel_mass")}
+    a, b = "twin:outlet_diameter", "twin:particle_density"
+    val = {c: analytic["value"].sel(config=c).values.astype(float) for c in (a, b, "twin:none")}
+    run_sd = simulation_scatter(analytic)
+    keys = list(analytic["key"].values)
+    for plus, scale, coef, factor in (({b: 1.0}, 1.0, (1, 1, -1), 3.0),
+                                      ({}, 0.5, (0.5, 0, 0.5), 0.5),
+                                      ({}, 1.0, (1, 0, 0), 1.0)):
+        obs = twin_observations(analytic, a, repeats=3, scatter=zero, plus=plus,
+                                strength_scale=scale)
+        expect = coef[0] * val[a] + coef[1] * val[b] + coef[2] * val["twin:none"]
+        for _, row in obs.iterrows():
+            j = keys.index(f"{row['test']}|{row['condition']}|{row['quantity']}")
+            assert row["mean"] == pytest.approx(expect[j], rel=1e-12, abs=1e-12)
+            assert row["std"] ** 2 == pytest.approx(3 * factor * run_sd[j] ** 2, rel=1e-9)
+    with pytest.raises(ValueError, match="no configuration"):
+        twin_observations(analytic, a, plus={"twin:moisture": 1.0})
+    with pytest.raises(ValueError, match="twin:none"):
+        twin_observations(analytic, a, plus={"twin:none": 1.0})
+
+
+def test_pair_folds_make_a_pair_twin_of_runs_its_model_never_saw(library):
+    """In fold k of a semi-synthetic pair, run k of each of the two effects' groups and of
+    the base group stands as the twin; the fold's model averages the other three of each, so
+    none of the pair twin's three runs is in it, and over the four folds every run of each
+    group is a twin once."""
+    from graincal.twin import pair_folds
+
+    key = "funnel|0.45 kg|discharge_s"
+    groups = {"outlet_diameter": ["twin:outlet_diameter", "s:outlet_diameter",
+                                  "s:outlet_diameter#1", "s:outlet_diameter#2"],
+              "cohesion": ["twin:cohesion", "s:cohesion", "s:cohesion#1", "s:cohesion#2"],
+              "none": ["twin:none", "base#0", "base#1", "base#2"]}
+    runs = {g: [float(library["value"].sel(config=c, key=key)) for c in cs]
+            for g, cs in groups.items()}
+    folds = pair_folds(library, "outlet_diameter", "cohesion")
+    assert [k for k, _ in folds] == [0, 1, 2, 3]
+    for g, cs in groups.items():
+        twins = []
+        for k, lib in folds:
+            vals = [float(lib["value"].sel(config=c, key=key)) for c in cs]
+            assert sorted(vals) == sorted(runs[g])          # the same four runs, relabelled
+            assert vals[0] == runs[g][k]                     # run k stands as the twin
+            twins.append(vals[0])
+        assert sorted(twins) == sorted(runs[g])
+    with pytest.raises(ValueError, match="two different effects"):
+        pair_folds(library, "cohesion", "cohesion")
