@@ -132,6 +132,9 @@ def main() -> None:
                     help="the library's run folders, comma-separated: adds the heap's bulk "
                          "density as an observable (module docstring)")
     a = ap.parse_args()
+    if not a.twin_runs > 0 or a.repeats < 1:
+        raise SystemExit(f"--twin-runs must be > 0 and --repeats >= 1; got {a.twin_runs:g} "
+                         f"and {a.repeats}.")
     lib = load_library(a.library)
     if a.heap_packing:
         lib = heap_packing(lib, a.heap_packing.split(","))
@@ -165,6 +168,10 @@ def main() -> None:
     if a.pairs:
         pairs = (list(itertools.combinations(effects, 2)) if a.pairs == "all"
                  else [tuple(x.split("+")) for x in a.pairs.split(",")])
+        bad = [p for p in pairs if len(p) != 2 or p[0] == p[1] or not set(p) <= set(effects)]
+        if bad:
+            raise SystemExit(f"--pairs: {bad} are not pairs of the library's effects "
+                             f"{effects}.")
         print("\npairs: chi2 of each effect beside the other (refit) and the power of "
               "finding both (the product of the two), for a DEM pair twin | a semi-synthetic "
               "one (three twins' runs)")
