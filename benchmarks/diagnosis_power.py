@@ -33,7 +33,6 @@ the lab's bulk density is measured in a container, not on a heap.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 
@@ -44,6 +43,7 @@ import xarray as xr
 from scipy import stats
 
 import graincal.twin as twin_module
+from diagnosis_sweep import library_effects, parse_pairs
 
 from graincal.diagnosis import SUPPORT_DBIC, SignatureModel, _fit
 from graincal.effects import EFFECTS
@@ -139,8 +139,7 @@ def main() -> None:
     if a.heap_packing:
         lib = heap_packing(lib, a.heap_packing.split(","))
     model = SignatureModel.from_library(lib)
-    effects = [c["name"].split(":", 1)[1] for c in json.loads(lib.attrs["configs"])
-               if c["role"] == "twin" and c["name"] != "twin:none" and "+" not in c["name"]]
+    effects = library_effects(lib)
     print(f"library {lib.attrs.get('material')} preset {lib.attrs.get('preset')}; "
           f"{a.repeats} lab repeats; twins of {a.twin_runs:g} DEM runs")
     print(f"{'effect':22s} {'chi2 no refit':>14s} {'chi2 refit':>11s} {'absorbed':>9s} "
@@ -166,12 +165,7 @@ def main() -> None:
     print(f"mean power of a single effect: {100 * float(np.mean(powers)):.0f}% of "
           f"{len(powers)} effects")
     if a.pairs:
-        pairs = (list(itertools.combinations(effects, 2)) if a.pairs == "all"
-                 else [tuple(x.split("+")) for x in a.pairs.split(",")])
-        bad = [p for p in pairs if len(p) != 2 or p[0] == p[1] or not set(p) <= set(effects)]
-        if bad:
-            raise SystemExit(f"--pairs: {bad} are not pairs of the library's effects "
-                             f"{effects}.")
+        pairs = parse_pairs(a.pairs, effects)
         print("\npairs: chi2 of each effect beside the other (refit) and the power of "
               "finding both (the product of the two), for a DEM pair twin | a semi-synthetic "
               "one (three twins' runs)")

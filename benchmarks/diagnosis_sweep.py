@@ -171,19 +171,27 @@ def main() -> None:
     print(f"({time.perf_counter() - t0:.0f} s)")
 
 
+def library_effects(lib) -> list[str]:
+    """The effects that have a single-effect twin in the library, in its order."""
+    return [c["name"].split(":", 1)[1] for c in json.loads(lib.attrs["configs"])
+            if c["role"] == "twin" and c["name"] != "twin:none" and "+" not in c["name"]]
+
+
+def parse_pairs(spec: str, effects: list[str]) -> list[tuple[str, str]]:
+    """``all`` (every two of ``effects``) or ``a+b,c+d``; SystemExit naming a bad pair."""
+    if spec == "all":
+        return list(itertools.combinations(effects, 2))
+    pairs = [tuple(x.split("+")) for x in spec.split(",")]
+    bad = [p for p in pairs if len(p) != 2 or p[0] == p[1] or not set(p) <= set(effects)]
+    if bad:
+        raise SystemExit(f"--pairs: {bad} are not pairs of the library's effects {effects}.")
+    return pairs
+
+
 def _pair_sweep(lib, spec: str, scales: list[float], seeds: int, folds: bool, holdout,
                 tails) -> None:
     """The semi-synthetic pairs' table (module docstring)."""
-    effects = [c["name"].split(":", 1)[1] for c in json.loads(lib.attrs["configs"])
-               if c["role"] == "twin" and c["name"] != "twin:none" and "+" not in c["name"]]
-    if spec == "all":
-        pairs = list(itertools.combinations(effects, 2))
-    else:
-        pairs = [tuple(x.split("+")) for x in spec.split(",")]
-        bad = [p for p in pairs if len(p) != 2 or not set(p) <= set(effects)]
-        if bad:
-            raise SystemExit(f"--pairs: {bad} are not pairs of the library's effects "
-                             f"{effects}.")
+    pairs = parse_pairs(spec, library_effects(lib))
     print(f"\nsemi-synthetic pairs (three DEM runs each), one ranked first / both found "
           f"jointly (closed %):")
     print(f"{'pair':45s}" + "".join(f"  x{s:<14g}" for s in scales))
