@@ -48,7 +48,6 @@ import itertools
 import json
 import time
 
-import numpy as np
 from scipy import stats
 
 from graincal.diagnosis import TAIL_DOF, SignatureModel, diagnose
@@ -130,11 +129,7 @@ def main() -> None:
                     hj += found[:1] == hidden_set
                 else:
                     hj += all(e in found for e in hidden_set)
-                # closed: the leave-one-load-out chi-square of the model with the top
-                # effect is within its 99% bound (judged on >= 2 known predictions)
-                z = d.crossval["z_after"].to_numpy(float)
-                z = z[np.isfinite(z)]
-                c += z.size >= 2 and float(np.sum(z**2)) < stats.chi2.ppf(0.99, z.size)
+                c += closed(d)
                 if sc == 1.0:
                     confusion.setdefault(hidden, {}).setdefault(str(d.top), 0)
                     confusion[hidden][str(d.top)] += 1
@@ -169,6 +164,13 @@ def main() -> None:
     if a.pairs:
         _pair_sweep(lib, a.pairs, scales, a.seeds, a.folds, holdout, tails)
     print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+def closed(d) -> bool:
+    """The leave-one-load-out chi-square of the model with the top effect is within its 99%
+    bound (judged on >= 2 known predictions; ``Diagnosis.crossval_chi2``)."""
+    _, after, n = d.crossval_chi2
+    return n >= 2 and after < stats.chi2.ppf(0.99, n)
 
 
 def library_effects(lib) -> list[str]:
@@ -209,9 +211,7 @@ def _pair_sweep(lib, spec: str, scales: list[float], seeds: int, folds: bool, ho
                     d = diagnose(obs, m, holdout=holdout, tails=tails)
                     h += d.top in (pa, pb)
                     hj += pa in d.found and pb in d.found
-                    z = d.crossval["z_after"].to_numpy(float)
-                    z = z[np.isfinite(z)]
-                    c += z.size >= 2 and float(np.sum(z**2)) < stats.chi2.ppf(0.99, z.size)
+                    c += closed(d)
             n = len(models) * seeds
             if sc == 1.0:
                 both += hj
